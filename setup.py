@@ -27,6 +27,8 @@ setup(
     entry_points={
         "console_scripts": [
             "gyrocompass-sim = gyrocompass_sim.cli:main",
+            "gyrocompass_node = gyrocompass_sim.ros.gyrocompass_node:main",
+            "ship_motion_node = gyrocompass_sim.ros.ship_motion_node:main",
         ],
     },
 )

@@ -1,0 +1,137 @@
+"""Equilibrium of the compass: velocity deviation α* (3.3), housing angle δ* (4.2), the starts of §6.
+
+Deviation variables (4.1): x1 = α − α* (wrapped), x2 = β, x3 = γ, x4 = δ − δ*, with α* and δ* at
+the current V and φ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, root
+
+from .dynamics import ModelConstants, frame_of, rates_from_frame
+from .motion import MotionInput
+from .params import CompassParameters, ParameterError
+
+
+class NoEquilibriumError(ParameterError):
+    """The housing equation (4.2) has no root for this speed (e.g. a space compass with lmV ≥ 2B)."""
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap to (−π, π] [rad]."""
+    wrapped = math.remainder(angle, 2 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def absolute_speed(motion: MotionInput, params: CompassParameters) -> float:
+    """V = |(RU cos φ + v_E, v_N)| [m/s] (1.16)."""
+    earth = params.earth
+    return math.hypot(
+        earth.radius * earth.rotation_rate * math.cos(motion.latitude) + motion.v_east, motion.v_north
+    )
+
+
+def velocity_deviation(motion: MotionInput, params: CompassParameters) -> float:
+    """α* = atan2(v_N, RU cos φ + v_E) [rad] (3.3); α* > 0 (steaming north) makes the raw reading high."""
+    earth = params.earth
+    return math.atan2(
+        motion.v_north, earth.radius * earth.rotation_rate * math.cos(motion.latitude) + motion.v_east
+    )
+
+
+def housing_equilibrium(speed: float, params: CompassParameters) -> float:
+    """δ* [rad] from 2B sin(ε − δ*) V/R = κ sin δ* cos δ* (4.2), by a bracketing root finder.
+
+    h(δ) = 2B sin(ε − δ) V/(R cos δ) − κ sin δ decreases strictly on [0, ε] for ε ≤ π/2, so the root
+    is unique. For ε = π/2 the root is sin δ* = 2BV/(κR), which needs 2BV < κR (lmV < 2B for the
+    space compass (4.5)).
+    """
+    two_b, kappa, eps, r = (
+        params.angular_momentum,
+        params.spring_constant,
+        params.epsilon,
+        params.earth.radius,
+    )
+    if not math.isfinite(speed) or speed < 0:
+        raise ParameterError(f"absolute speed V = {speed!r} m/s is outside the allowed range [0, inf)")
+    if abs(eps - math.pi / 2) < 1e-12:
+        sine = two_b * speed / (kappa * r)
+        if sine >= 1.0:
+            raise NoEquilibriumError(
+                f"absolute speed V = {speed:.3f} m/s has no housing equilibrium (4.2): it needs "
+                f"V < kappa*R/2B = {kappa * r / two_b:.3f} m/s (lmV < 2B for a space compass)"
+            )
+        return math.asin(sine)
+
+    def h(delta: float) -> float:
+        return two_b * math.sin(eps - delta) * speed / (r * math.cos(delta)) - kappa * math.sin(delta)
+
+    if speed == 0.0:
+        return 0.0
+    return brentq(h, 0.0, eps, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+
+
+def housing_equilibrium_rate(
+    speed: float, speed_rate: float, delta_star: float, params: CompassParameters
+) -> float:
+    """δ*' = Ξ2 V'/R / (Ξ1 V/R + κ cos 2δ*) [rad/s] (4.4)."""
+    r = params.earth.radius
+    xi1 = params.angular_momentum * math.cos(params.epsilon - delta_star)
+    xi2 = params.angular_momentum * math.sin(params.epsilon - delta_star)
+    return xi2 * speed_rate / r / (xi1 * speed / r + params.spring_constant * math.cos(2 * delta_star))
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """α* (3.3) and δ* (4.2) [rad] at the absolute speed V [m/s]."""
+
+    alpha_star: float
+    delta_star: float
+    speed: float
+
+
+def equilibrium(motion: MotionInput, params: CompassParameters) -> Equilibrium:
+    """α*, δ* at the current V and φ; raises :class:`ParameterError` for a latitude beyond the limit."""
+    params.check_latitude(motion.latitude)
+    speed = absolute_speed(motion, params)
+    return Equilibrium(velocity_deviation(motion, params), housing_equilibrium(speed, params), speed)
+
+
+def deviations(
+    state: tuple[float, float, float, float], eq: Equilibrium
+) -> tuple[float, float, float, float]:
+    """x1..x4 of (4.1): (α − α*, β, γ, δ − δ*) [rad], x1 wrapped to (−π, π]."""
+    alpha, beta, gamma, delta = state
+    return wrap_angle(alpha - eq.alpha_star), beta, gamma, delta - eq.delta_star
+
+
+def zero_start(motion: MotionInput, params: CompassParameters) -> tuple[float, float, float, float]:
+    """The paper's zero initial conditions: α = α*, β = γ = 0, δ = δ* (§6)."""
+    eq = equilibrium(motion, params)
+    return eq.alpha_star, 0.0, 0.0, eq.delta_star
+
+
+def steady_start(motion: MotionInput, params: CompassParameters) -> tuple[float, float, float, float]:
+    """Steady-state start (§6): solve "all rates = 0" for the current velocity on a constant course.
+
+    Accelerations are set to zero (steady course). Exactly stationary only for v_N = 0; otherwise φ
+    drifts slowly. Raises :class:`NoEquilibriumError` if the solver does not converge.
+    """
+    steady = MotionInput(motion.latitude, motion.v_east, motion.v_north, 0.0, 0.0, motion.v_up, 0.0)
+    constants = ModelConstants.from_parameters(params)
+    frame = frame_of(steady, constants)
+    guess = np.array(zero_start(steady, params))
+    scale = np.array([1e-4, 1e-4, 1e-4, 1e-4])  # rad/s: rates of order U
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return np.array(rates_from_frame(x[0], x[1], x[2], x[3], frame, constants)) / scale
+
+    solution = root(residual, guess, method="hybr", options={"xtol": 1e-14})
+    if not solution.success or np.max(np.abs(residual(solution.x))) * 1e-4 > 1e-12:
+        raise NoEquilibriumError(f"no steady state found for this motion: {solution.message}")
+    alpha, beta, gamma, delta = (float(v) for v in solution.x)
+    return wrap_angle(alpha), beta, gamma, delta

@@ -1,0 +1,462 @@
+"""Integrators: a fixed-step RK4 stepper for real time, offline runs over a scenario (fixed-step RK4
+or adaptive DOP853 restarted at input discontinuities), and a vectorised batch integrator for Monte
+Carlo. Random torque is white noise of intensity S_M [N²·m²·s] per axis, held over each step as
+M_k = sqrt(S_M/Δt)·N(0, 1) (PHYSICS.md §8.5), drawn from a seeded ``numpy.random.Generator``.
+
+Moment axes, in this order everywhere: (M_ζ, M_x*, M_z, M_y1).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .dynamics import ModelConstants, frame_and_acceleration, rates_from_frame
+from .equilibrium import equilibrium, steady_start, wrap_angle, zero_start
+from .linear import reference_motion, variational_rates
+from .motion import MotionInput, Scenario
+from .params import CompassParameters, ParameterError, check_range
+
+State = tuple[float, float, float, float]
+MOMENT_AXES = ("M_zeta", "M_xstar", "M_z", "M_y1")
+
+
+def check_torque_psd(torque_psd: Sequence[float]) -> tuple[float, float, float, float]:
+    """Validate four non-negative intensities [N²·m²·s]."""
+    values = tuple(float(v) for v in torque_psd)
+    if len(values) != 4:
+        raise ParameterError(f"torque_psd = {list(torque_psd)!r} must have 4 entries {MOMENT_AXES}")
+    for axis, value in zip(MOMENT_AXES, values, strict=True):
+        check_range(f"torque_psd[{axis}]", value, 0.0, None, unit=" N^2*m^2*s")
+    return values  # type: ignore[return-value]
+
+
+class RealTimeStepper:
+    """Advance the nonlinear model (1.25) by dt with the ship motion held over the call.
+
+    One :meth:`step` call splits dt into ceil(dt / max_step) equal RK4 substeps. With non-zero
+    ``torque_psd`` a random moment is drawn for each substep from ``rng``.
+    """
+
+    def __init__(
+        self,
+        params: CompassParameters,
+        state: State,
+        *,
+        max_step: float = 1.0,
+        torque_psd: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.params = params
+        self.constants = ModelConstants.from_parameters(params)
+        self.max_step = check_range("max_step_s", max_step, 0.0, 60.0, low_open=True, unit=" s")
+        self.torque_psd = check_torque_psd(torque_psd)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.state: State = tuple(float(v) for v in state)  # type: ignore[assignment]
+
+    def step(self, dt: float, motion: MotionInput) -> State:
+        """Advance by dt [s] (≥ 0) under ``motion``; returns and stores the new state."""
+        if not dt > 0.0:
+            if dt == 0.0:
+                return self.state
+            raise ParameterError(f"dt = {dt!r} s is outside the allowed range [0, inf)")
+        motion.check()
+        self.params.check_latitude(motion.latitude)
+        c = self.constants
+        frame = frame_and_acceleration(
+            motion.latitude,
+            motion.v_east,
+            motion.v_north,
+            motion.a_east,
+            motion.a_north,
+            motion.v_up,
+            motion.a_up,
+            c.radius,
+            c.rotation_rate,
+        )
+        substeps = max(1, math.ceil(dt / self.max_step - 1e-9))
+        h = dt / substeps
+        noisy = any(self.torque_psd)
+        a, b, g, d = self.state
+        for _ in range(substeps):
+            moments = self._draw(h) if noisy else (0.0, 0.0, 0.0, 0.0)
+            a, b, g, d = rk4_step(a, b, g, d, h, frame, c, moments)
+        if not all(math.isfinite(v) for v in (a, b, g, d)):
+            raise FloatingPointError("the compass state became non-finite")
+        self.state = (a, b, g, d)
+        return self.state
+
+    def _draw(self, h: float) -> tuple[float, float, float, float]:
+        normals = self.rng.standard_normal(4)
+        return tuple(math.sqrt(s / h) * n for s, n in zip(self.torque_psd, normals, strict=True))  # type: ignore[return-value]
+
+
+def rk4_step(
+    a: float,
+    b: float,
+    g: float,
+    d: float,
+    h: float,
+    frame: tuple[float, float, float, float, float, float],
+    constants: ModelConstants,
+    moments: tuple[float, float, float, float],
+) -> State:
+    """One classical RK4 step of (1.25) with frame and moments held over the step."""
+    k1 = rates_from_frame(a, b, g, d, frame, constants, moments)
+    h2 = 0.5 * h
+    k2 = rates_from_frame(
+        a + h2 * k1[0], b + h2 * k1[1], g + h2 * k1[2], d + h2 * k1[3], frame, constants, moments
+    )
+    k3 = rates_from_frame(
+        a + h2 * k2[0], b + h2 * k2[1], g + h2 * k2[2], d + h2 * k2[3], frame, constants, moments
+    )
+    k4 = rates_from_frame(
+        a + h * k3[0], b + h * k3[1], g + h * k3[2], d + h * k3[3], frame, constants, moments
+    )
+    h6 = h / 6.0
+    return (
+        a + h6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+        b + h6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+        g + h6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
+        d + h6 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
+    )
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """An offline run sampled at output times; arrays of equal length, SI and radians.
+
+    Columns: t, latitude, v_east, v_north, course, alpha, beta, gamma, delta, alpha_star,
+    delta_star, x (shape (4, n): x1..x4 of (4.1)).
+    """
+
+    t: np.ndarray
+    latitude: np.ndarray
+    v_east: np.ndarray
+    v_north: np.ndarray
+    course: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    delta: np.ndarray
+    alpha_star: np.ndarray
+    delta_star: np.ndarray
+    x: np.ndarray
+
+    @property
+    def heading_indicated(self) -> np.ndarray:
+        """ψ + α mod 2π [rad] (§1.4)."""
+        return np.mod(self.course + self.alpha, 2 * np.pi)
+
+    @property
+    def heading_corrected(self) -> np.ndarray:
+        """ψ + α − α* mod 2π [rad]: the speed-corrected heading."""
+        return np.mod(self.course + self.alpha - self.alpha_star, 2 * np.pi)
+
+
+START_MODES = ("zero", "steady")
+MODELS = ("nonlinear", "linear")
+METHODS = ("rk4", "adaptive")
+
+
+def simulate(
+    params: CompassParameters,
+    scenario: Scenario,
+    latitude: float,
+    duration: float,
+    output_interval: float,
+    *,
+    start: str = "zero",
+    model: str = "nonlinear",
+    fixed_latitude: bool = False,
+    torque_psd: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+    seed: int = 0,
+    method: str = "rk4",
+    max_step: float = 1.0,
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+) -> SimulationResult:
+    """Run the compass over a scenario from t = 0 to ``duration`` [s], sampled every ``output_interval``.
+
+    ``model``: ``nonlinear`` (1.25) or ``linear`` (4.3) (x about the reference motion). ``start``:
+    ``zero`` (the paper's x(0) = 0) or ``steady`` (§6). Latitude follows φ' = v_N/R unless
+    ``fixed_latitude``. ``method``: ``rk4`` (fixed step ≤ ``max_step``, aligned with the scenario's
+    breakpoints; required with random torque) or ``adaptive`` (DOP853 restarted at breakpoints).
+    """
+    check_range("duration", duration, 0.0, None, low_open=True, unit=" s")
+    check_range("output_interval", output_interval, 0.0, duration, low_open=True, unit=" s")
+    if start not in START_MODES:
+        raise ParameterError(f"start = {start!r} is not one of {', '.join(START_MODES)}")
+    if model not in MODELS:
+        raise ParameterError(f"model = {model!r} is not one of {', '.join(MODELS)}")
+    if method not in METHODS:
+        raise ParameterError(f"method = {method!r} is not one of {', '.join(METHODS)}")
+    psd = check_torque_psd(torque_psd)
+    if any(psd) and method != "rk4":
+        raise ParameterError("random torque needs method = 'rk4' (noise is held over fixed steps)")
+    params.check_latitude(latitude, "latitude")
+    constants = ModelConstants.from_parameters(params)
+    r = params.earth.radius
+    n_out = int(math.floor(duration / output_interval + 1e-9)) + 1
+    t_out = np.arange(n_out) * output_interval
+
+    def motion_at(t: float, phi: float) -> MotionInput:
+        v = scenario.velocity(t)
+        return MotionInput(phi, v.v_east, v.v_north, v.a_east, v.a_north)
+
+    motion0 = motion_at(0.0, latitude)
+    eq0 = equilibrium(motion0, params)
+    start_state = zero_start(motion0, params) if start == "zero" else steady_start(motion0, params)
+
+    if model == "nonlinear":
+        y0 = [*start_state, latitude]
+
+        def rhs(t: float, y: Sequence[float], moments: tuple[float, float, float, float]) -> list[float]:
+            v = scenario.velocity(t)
+            phi = latitude if fixed_latitude else y[4]
+            frame = frame_and_acceleration(
+                phi, v.v_east, v.v_north, v.a_east, v.a_north, 0.0, 0.0, r, constants.rotation_rate
+            )
+            rates = rates_from_frame(y[0], y[1], y[2], y[3], frame, constants, moments)
+            return [*rates, 0.0 if fixed_latitude else v.v_north / r]
+    else:
+        x_start = (
+            wrap_angle(start_state[0] - eq0.alpha_star),
+            start_state[1],
+            start_state[2],
+            start_state[3] - eq0.delta_star,
+        )
+        y0 = [*x_start, latitude]
+
+        def rhs(t: float, y: Sequence[float], moments: tuple[float, float, float, float]) -> list[float]:
+            phi = latitude if fixed_latitude else y[4]
+            motion = motion_at(t, phi)
+            rates = variational_rates(
+                (y[0], y[1], y[2], y[3]), reference_motion(motion, params), params, moments
+            )
+            return [*rates, 0.0 if fixed_latitude else motion.v_north / r]
+
+    breakpoints = scenario.breakpoints(duration)
+    if method == "rk4":
+        rng = np.random.default_rng(seed)
+        states = _rk4_over_grid(rhs, y0, t_out, breakpoints, max_step, psd, rng)
+    else:
+        states = _adaptive_over_grid(rhs, y0, t_out, breakpoints, rtol, atol, math.inf)
+    return _result(params, scenario, t_out, states, model)
+
+
+def _rk4_over_grid(
+    rhs: Callable[[float, Sequence[float], tuple[float, float, float, float]], list[float]],
+    y0: Sequence[float],
+    t_out: np.ndarray,
+    breakpoints: Sequence[float],
+    max_step: float,
+    psd: tuple[float, float, float, float],
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Fixed-step RK4 through every output time and breakpoint, substeps ≤ max_step."""
+    grid = sorted(set(t_out.tolist()) | set(breakpoints))
+    out_index = {t: i for i, t in enumerate(t_out.tolist())}
+    states = np.empty((len(t_out), len(y0)))
+    y = list(y0)
+    states[0] = y
+    noisy = any(psd)
+    zero = (0.0, 0.0, 0.0, 0.0)
+    n = len(y)
+    for t0, t1 in zip(grid[:-1], grid[1:], strict=True):
+        substeps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
+        h = (t1 - t0) / substeps
+        for k in range(substeps):
+            t = t0 + k * h
+            if noisy:
+                normals = rng.standard_normal(4)
+                moments = tuple(math.sqrt(s / h) * z for s, z in zip(psd, normals, strict=True))
+            else:
+                moments = zero
+            k1 = rhs(t, y, moments)
+            k2 = rhs(t + 0.5 * h, [y[i] + 0.5 * h * k1[i] for i in range(n)], moments)
+            k3 = rhs(t + 0.5 * h, [y[i] + 0.5 * h * k2[i] for i in range(n)], moments)
+            k4 = rhs(t + h, [y[i] + h * k3[i] for i in range(n)], moments)
+            y = [y[i] + h / 6.0 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(n)]
+        if t1 in out_index:
+            states[out_index[t1]] = y
+    return states
+
+
+def _adaptive_over_grid(
+    rhs: Callable[[float, Sequence[float], tuple[float, float, float, float]], list[float]],
+    y0: Sequence[float],
+    t_out: np.ndarray,
+    breakpoints: Sequence[float],
+    rtol: float,
+    atol: float,
+    max_step: float,
+) -> np.ndarray:
+    """DOP853 (scipy ``solve_ivp``) restarted at each breakpoint; dense output at the output times."""
+    zero = (0.0, 0.0, 0.0, 0.0)
+    edges = [0.0, *[b for b in breakpoints if 0.0 < b < t_out[-1]], float(t_out[-1])]
+    states = np.empty((len(t_out), len(y0)))
+    states[0] = y0
+    y = np.asarray(y0, dtype=float)
+    for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
+        mask = (t_out > t0) & (t_out <= t1)
+        t_eval = np.append(t_out[mask], t1) if not mask.any() or t_out[mask][-1] != t1 else t_out[mask]
+        sol = solve_ivp(
+            lambda t, yy: rhs(t, yy, zero),
+            (t0, t1),
+            y,
+            method="DOP853",
+            t_eval=t_eval,
+            rtol=rtol,
+            atol=atol,
+            max_step=max_step,
+        )
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        states[mask] = sol.y[:, : int(mask.sum())].T
+        y = sol.y[:, -1]
+    return states
+
+
+def _result(
+    params: CompassParameters, scenario: Scenario, t_out: np.ndarray, states: np.ndarray, model: str
+) -> SimulationResult:
+    """Assemble the output columns (α*, δ* at the current V and φ) from integrated states."""
+    n = len(t_out)
+    cols = {k: np.empty(n) for k in ("v_east", "v_north", "course", "alpha_star", "delta_star")}
+    for i, t in enumerate(t_out):
+        v = scenario.velocity(float(t))
+        eq = equilibrium(MotionInput(float(states[i, 4]), v.v_east, v.v_north), params)
+        cols["v_east"][i], cols["v_north"][i], cols["course"][i] = v.v_east, v.v_north, v.course
+        cols["alpha_star"][i], cols["delta_star"][i] = eq.alpha_star, eq.delta_star
+    if model == "nonlinear":
+        alpha, beta, gamma, delta = states[:, 0], states[:, 1], states[:, 2], states[:, 3]
+        x = np.vstack(
+            [
+                np.remainder(alpha - cols["alpha_star"] + np.pi, 2 * np.pi) - np.pi,
+                beta,
+                gamma,
+                delta - cols["delta_star"],
+            ]
+        )
+    else:
+        x = states[:, :4].T.copy()
+        alpha, beta, gamma, delta = x[0] + cols["alpha_star"], x[1], x[2], x[3] + cols["delta_star"]
+    return SimulationResult(
+        t=t_out,
+        latitude=states[:, 4].copy(),
+        v_east=cols["v_east"],
+        v_north=cols["v_north"],
+        course=cols["course"],
+        alpha=alpha.copy(),
+        beta=beta.copy(),
+        gamma=gamma.copy(),
+        delta=delta.copy(),
+        alpha_star=cols["alpha_star"],
+        delta_star=cols["delta_star"],
+        x=x,
+    )
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Sample variances of x1..x4 over the runs at the output times (shape (4, n)) [rad²]."""
+
+    t: np.ndarray
+    variance: np.ndarray
+    runs: int
+
+
+def monte_carlo(
+    params: CompassParameters,
+    latitude: float,
+    runs: int,
+    duration: float,
+    output_interval: float,
+    torque_psd: Sequence[float],
+    *,
+    seed: int = 0,
+    step: float = 1.0,
+    motion: MotionInput | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> MonteCarloResult:
+    """Vectorised RK4 of N = ``runs`` trajectories of (1.25) in one array, ship at rest by default.
+
+    All runs start at the zero start (§6); each step draws independent moments per run. The sample
+    variance (ddof = 1) of x1..x4 is returned at the output times. ``progress`` gets the done fraction.
+    """
+    runs = int(check_range("runs", runs, 2, 10_000_000))
+    check_range("duration", duration, 0.0, None, low_open=True, unit=" s")
+    check_range("step", step, 0.0, output_interval, low_open=True, unit=" s")
+    psd = check_torque_psd(torque_psd)
+    motion = motion or MotionInput(latitude)
+    params.check_latitude(motion.latitude)
+    constants = ModelConstants.from_parameters(params)
+    frame = frame_and_acceleration(
+        motion.latitude,
+        motion.v_east,
+        motion.v_north,
+        motion.a_east,
+        motion.a_north,
+        0.0,
+        0.0,
+        constants.radius,
+        constants.rotation_rate,
+    )
+    eq = equilibrium(motion, params)
+    start = zero_start(motion, params)
+    rng = np.random.default_rng(seed)
+    state = [np.full(runs, v, dtype=float) for v in start]
+    n_out = int(math.floor(duration / output_interval + 1e-9)) + 1
+    t_out = np.arange(n_out) * output_interval
+    steps_per_output = max(1, round(output_interval / step))
+    h = output_interval / steps_per_output
+    variance = np.zeros((4, n_out))
+    active = [i for i, s in enumerate(psd) if s > 0]
+    zeros = np.zeros(runs)
+    sin, cos = np.sin, np.cos
+    for k in range(1, n_out):
+        for _ in range(steps_per_output):
+            moments = [zeros, zeros, zeros, zeros]
+            for axis in active:
+                moments[axis] = math.sqrt(psd[axis] / h) * rng.standard_normal(runs)
+            m = tuple(moments)
+            a, b, g, d = state
+            k1 = rates_from_frame(a, b, g, d, frame, constants, m, sin, cos)
+            k2 = rates_from_frame(
+                a + 0.5 * h * k1[0],
+                b + 0.5 * h * k1[1],
+                g + 0.5 * h * k1[2],
+                d + 0.5 * h * k1[3],
+                frame,
+                constants,
+                m,
+                sin,
+                cos,
+            )
+            k3 = rates_from_frame(
+                a + 0.5 * h * k2[0],
+                b + 0.5 * h * k2[1],
+                g + 0.5 * h * k2[2],
+                d + 0.5 * h * k2[3],
+                frame,
+                constants,
+                m,
+                sin,
+                cos,
+            )
+            k4 = rates_from_frame(
+                a + h * k3[0], b + h * k3[1], g + h * k3[2], d + h * k3[3], frame, constants, m, sin, cos
+            )
+            state = [state[i] + h / 6.0 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(4)]
+        x1 = np.remainder(state[0] - eq.alpha_star + np.pi, 2 * np.pi) - np.pi
+        devs = (x1, state[1], state[2], state[3] - eq.delta_star)
+        for j in range(4):
+            variance[j, k] = np.var(devs[j], ddof=1)
+        if progress is not None:
+            progress(k / (n_out - 1))
+    return MonteCarloResult(t_out, variance, runs)
