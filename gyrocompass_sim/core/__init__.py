@@ -16,7 +16,14 @@ from .equilibrium import (
     wrap_angle,
     zero_start,
 )
-from .integrate import MonteCarloResult, RealTimeStepper, SimulationResult, check_torque_psd, monte_carlo, simulate
+from .integrate import (
+    MonteCarloResult,
+    RealTimeStepper,
+    SimulationResult,
+    check_torque_psd,
+    monte_carlo,
+    simulate,
+)
 from .linear import FixedFoundation, fixed_foundation, reference_motion, variational_rates
 from .motion import (
     Circulation,

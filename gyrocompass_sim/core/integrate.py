@@ -272,6 +272,7 @@ def _rk4_over_grid(
         h = (t1 - t0) / substeps
         for k in range(substeps):
             t = t0 + k * h
+            t_next = t1 if k == substeps - 1 else t + h
             if noisy:
                 normals = rng.standard_normal(4)
                 moments = tuple(math.sqrt(s / h) * z for s, z in zip(psd, normals, strict=True))
@@ -280,7 +281,8 @@ def _rk4_over_grid(
             k1 = rhs(t, y, moments)
             k2 = rhs(t + 0.5 * h, [y[i] + 0.5 * h * k1[i] for i in range(n)], moments)
             k3 = rhs(t + 0.5 * h, [y[i] + 0.5 * h * k2[i] for i in range(n)], moments)
-            k4 = rhs(t + h, [y[i] + h * k3[i] for i in range(n)], moments)
+            # Last stage at the left limit of t + h: accelerations may jump at a breakpoint there.
+            k4 = rhs(math.nextafter(t_next, t), [y[i] + h * k3[i] for i in range(n)], moments)
             y = [y[i] + h / 6.0 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(n)]
         if t1 in out_index:
             states[out_index[t1]] = y

@@ -245,7 +245,7 @@ def speed_change(
 def course_change(
     speed: float, initial_course: float, final_course: float, turn_rate: float, start_time: float
 ) -> LegSequence:
-    """Hold ``initial_course`` until ``start_time`` [s], then turn at ``turn_rate`` [rad/s] to the final course."""
+    """Hold ``initial_course`` until ``start_time`` [s], then turn at ``turn_rate`` [rad/s]."""
     return LegSequence(
         speed,
         initial_course,

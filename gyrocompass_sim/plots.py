@@ -1,0 +1,57 @@
+"""Matplotlib plots of simulation results (Agg backend, PNG files)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .core import SimulationResult
+
+ARCMIN = 60.0 * 180.0 / np.pi  # rad -> arcmin
+
+
+def _pyplot():  # noqa: ANN202 - matplotlib module
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_simulation(result: SimulationResult, path: str | Path, title: str = "") -> None:
+    """x1..x4 [arcmin], α and α* [deg] against time [min]."""
+    plot_simulations([result], [""], path, title)
+
+
+def plot_simulations(
+    results: Sequence[SimulationResult], labels: Sequence[str], path: str | Path, title: str = ""
+) -> None:
+    """Overlay several runs: deviations x1..x4 in arcmin and α, α* in degrees against minutes."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    names = ("x1 = α − α* (ballistic)", "x2 = β", "x3 = γ", "x4 = δ − δ*")
+    for result, label in zip(results, labels, strict=True):
+        minutes = result.t / 60.0
+        for j, ax in enumerate(axes.flat[:4]):
+            ax.plot(minutes, result.x[j] * ARCMIN, label=label or None)
+        axes.flat[4].plot(minutes, np.degrees(result.alpha), label=f"α {label}")
+        axes.flat[4].plot(minutes, np.degrees(result.alpha_star), "--", label=f"α* {label}")
+        axes.flat[5].plot(minutes, np.degrees(result.course), label=label or None)
+    for j, ax in enumerate(axes.flat[:4]):
+        ax.set_ylabel(f"{names[j]} [arcmin]")
+        ax.grid(True, alpha=0.3)
+    axes.flat[4].set_ylabel("α, α* [deg]")
+    axes.flat[5].set_ylabel("course ψ [deg]")
+    for ax in axes.flat[4:]:
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("t [min]")
+    if any(labels):
+        axes.flat[0].legend(fontsize=8)
+    axes.flat[4].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
