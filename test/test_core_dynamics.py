@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gyrocompass_sim.core import MotionInput, ModelConstants, rates, rates_absolute, roitenberg1964, space
+from gyrocompass_sim.core import ModelConstants, MotionInput, rates, rates_absolute, roitenberg1964, space
 from gyrocompass_sim.core.dynamics import frame_of
 
 
@@ -53,10 +53,10 @@ def test_solved_rates_satisfy_the_unsolved_equations():
         xi = c.angular_momentum * math.cos(c.epsilon - d)
         h = c.angular_momentum * math.sin(c.epsilon - d)
         big_l = params.pendulous_moment + lm * w3
-        sa, ca, sb, cb, sg, cg = math.sin(a), math.cos(a), math.sin(b), math.cos(b), math.sin(g), math.cos(g)
+        sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
         # Generalised forces as the partial derivatives of the force function Π (§5.1), by finite differences.
 
-        def force_function(alpha, beta, gamma):
+        def force_function(alpha, beta, gamma, w1=w1, w2=w2, big_l=big_l):
             y_e = math.cos(alpha) * math.sin(gamma) + math.sin(alpha) * math.sin(beta) * math.cos(gamma)
             y_n = math.sin(alpha) * math.sin(gamma) - math.cos(alpha) * math.sin(beta) * math.cos(gamma)
             y_u = math.cos(beta) * math.cos(gamma)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gyrocompass_sim.core import (
-    MotionInput,
     ModelConstants,
+    MotionInput,
     ParameterError,
     design_epsilon,
     equilibrium,

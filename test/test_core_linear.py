@@ -18,8 +18,8 @@ from gyrocompass_sim.core import (
     space,
     speed_change,
 )
-from gyrocompass_sim.core.integrate import RealTimeStepper
 from gyrocompass_sim.core.equilibrium import zero_start
+from gyrocompass_sim.core.integrate import RealTimeStepper
 
 DATA = Path(__file__).parent / "data"
 LATITUDES = [60.0, 70.0, 80.0]
@@ -34,7 +34,7 @@ def foundation(request):
 
 
 def test_frequencies_are_roots_of_the_characteristic_equation(foundation):
-    """det f(iω) = 0 at ω1 and ω2 (5.14); (5.17) is close for the ordinary compass, ν ∓ Ω for the space one."""
+    """det f(iω) = 0 at ω1, ω2 (5.14); (5.17) is close for the ordinary compass, ν ∓ Ω for the space one."""
     for omega in (foundation.omega1, foundation.omega2):
         det = np.linalg.det(foundation.system_matrix(1j * omega))
         scale = np.prod(np.abs(np.linalg.eigvals(foundation.system_matrix(0.0))))
@@ -74,7 +74,8 @@ def test_variance_closed_form_equals_quadrature_of_the_weighting_function(founda
         closed = foundation.variance_scaled(t, intensity)[:, 0]
         for j in range(4):
             numeric = (
-                intensity * quad(lambda s: foundation.weighting_matrix_expm(s)[j, 3] ** 2, 0, t, limit=400)[0]
+                intensity
+                * quad(lambda s, j=j: foundation.weighting_matrix_expm(s)[j, 3] ** 2, 0, t, limit=400)[0]
             )
             assert closed[j] == pytest.approx(numeric, rel=1e-6, abs=1e-12 * intensity * t)
 
@@ -182,7 +183,7 @@ def test_space_gyrocompass_follows_the_exact_solution_3_8(scenario):
 
 
 def test_ordinary_compass_shows_a_ballistic_deviation_in_the_same_turn():
-    """The same circulation excites the ordinary compass: x1 reaches arcminutes (not a test that cannot fail)."""
+    """The same circulation excites the ordinary compass: x1 reaches arcminutes."""
     lat = math.radians(60)
     result = simulate(roitenberg1964(lat), Circulation(15.0, math.pi / 2, 0.01745), lat, 600.0, 10.0)
     assert np.max(np.abs(result.x[0])) > 1e-3
