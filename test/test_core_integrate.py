@@ -138,3 +138,21 @@ def test_stepper_rejects_bad_inputs():
         RealTimeStepper(params, (0, 0, 0, 0), max_step=0.0)
     with pytest.raises(ParameterError, match="torque_psd"):
         RealTimeStepper(params, (0, 0, 0, 0), torque_psd=(0, 0, -1, 0))
+
+
+def test_recorded_motion_reproduces_the_analytic_scenario():
+    """Round trip: a circulation sampled at 10 Hz and re-interpolated gives the same compass response."""
+    from gyrocompass_sim.core.recorded import RecordedMotion
+
+    scenario = Circulation(15.0, math.pi / 2, 0.01745)
+    t = np.arange(0.0, 900.01, 0.1)
+    samples = [scenario.velocity(float(x)) for x in t]
+    recorded = RecordedMotion(
+        t, np.array([s.v_east for s in samples]), np.array([s.v_north for s in samples])
+    )
+    params = roitenberg1964(LAT)
+    analytic = simulate(params, scenario, LAT, 900.0, 10.0)
+    replayed = simulate(params, recorded, LAT, 900.0, 10.0)
+    assert np.max(np.abs(analytic.x - replayed.x)) < 1e-10
+    noisy = RecordedMotion(t, recorded.v_east + 0.05 * np.sin(7.0 * t), recorded.v_north, smoothing=1.0)
+    assert abs(noisy.velocity(400.0).a_east - scenario.velocity(400.0).a_east) < 0.05
