@@ -1,0 +1,244 @@
+"""``gyrocompass_node``: the simulated gyrocompass as a heading sensor in a ROS 2 graph.
+
+Subscribes ``fix`` (sensor_msgs/NavSatFix) and ``vel`` (geometry_msgs/TwistStamped, ENU) or ``odom``
+(nav_msgs/Odometry); publishes ``heading`` and ``heading/true`` (sensor_msgs/Imu), ``heading/deviation``
+(geometry_msgs/Vector3Stamped) at ``rate_hz``, ``diagnostics`` (diagnostic_msgs/DiagnosticArray) at
+1 Hz, and optionally NMEA 0183 over UDP. All logic lives in :class:`~.pipeline.CompassPipeline`; this
+module only wires it to rclpy (parameters, timers, subscriptions, publishers). With
+``use_sim_time:=true`` the node integrates ``/clock`` time.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, NavSatFix
+
+from ..core.params import ParameterError
+from . import nmea
+from .parameters import SPECS, ParameterSpec, PipelineConfig, validate_parameter
+from .pipeline import (
+    INPUT_FIX,
+    INPUT_ODOM,
+    INPUT_VEL,
+    NS,
+    TOPIC_DEVIATION,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_HEADING,
+    TOPIC_TRUE,
+    CompassPipeline,
+)
+
+INPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+"""Best effort matches both reliable and best-effort publishers (drivers use either)."""
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """A ParameterDescriptor with description, allowed values and range; numbers accept int or float."""
+    desc = ParameterDescriptor(
+        description=spec.description, additional_constraints=f"allowed: {spec.allowed}"
+    )
+    default = spec.default
+    if (
+        spec.choices is None
+        and spec.low is not None
+        and spec.high is not None
+        and not isinstance(default, bool)
+    ):
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)]
+        else:
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+            ]
+            desc.dynamic_typing = True  # accept `rate_hz: 100` (an integer) from a parameter file
+    if isinstance(default, list):
+        desc.floating_point_range = []
+        desc.dynamic_typing = True  # accept integer lists such as [0, 0, 0, 0]
+    return desc
+
+
+class GyrocompassNode(Node):
+    """The ROS wrapper of :class:`CompassPipeline`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("gyrocompass_node", **kwargs)
+        self._ready = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        for spec in SPECS:
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        config = PipelineConfig.from_mapping(
+            {spec.name: self.get_parameter(spec.name).value for spec in SPECS}
+        )
+        config.compass_parameters()  # raises ParameterError for an impossible combination
+        self.pipeline = CompassPipeline(config, name=self.get_fully_qualified_name())
+        self._output_pubs: dict[str, Any] = {
+            TOPIC_HEADING: self.create_publisher(Imu, TOPIC_HEADING, 10),
+            TOPIC_DEVIATION: self.create_publisher(Vector3Stamped, TOPIC_DEVIATION, 10),
+            TOPIC_DIAGNOSTICS: self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10),
+        }
+        self._subscriptions_in: list[Any] = []
+        self._timer = None
+        self._nmea_timer = None
+        self._nmea: nmea.UdpSender | None = None
+        self._ticks = 0
+        self._late_ticks = 0
+        self._last_tick_ns: int | None = None
+        self._apply(config, None)
+        self._ready = True
+        self.get_logger().info(
+            f"compass {self.pipeline.params.name}, {config.rate_hz:g} Hz, correction {config.correction}, "
+            f"velocity from {config.velocity_source}, NMEA {config.nmea_udp or 'off'}"
+        )
+
+    # -- parameters ----------------------------------------------------------------------------
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate each parameter (name, value and allowed range in the reason) and the combination."""
+        changes: dict[str, Any] = {}
+        for param in parameters:
+            if param.name not in {s.name for s in SPECS}:
+                continue  # use_sim_time and other rclpy parameters
+            try:
+                changes[param.name] = validate_parameter(param.name, param.value)
+            except ParameterError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        if self._ready and changes:
+            try:
+                self.pipeline.config.replace(**changes).compass_parameters()
+            except ParameterError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters: list[Parameter]) -> None:
+        if not self._ready:
+            return
+        changes = {p.name: p.value for p in parameters if p.name in {s.name for s in SPECS}}
+        if changes:
+            old = self.pipeline.config
+            self._apply(old.replace(**changes), old)
+
+    def _apply(self, config: PipelineConfig, old: PipelineConfig | None) -> None:
+        """Reconfigure the pipeline and recreate the timers, subscriptions and sender that changed."""
+        if old is not None:
+            self.pipeline.configure(config)
+        if old is None or old.rate_hz != config.rate_hz:
+            if self._timer is not None:
+                self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / config.rate_hz, self._on_tick)
+            self._last_tick_ns = None
+        if old is None or old.velocity_source != config.velocity_source:
+            for sub in self._subscriptions_in:
+                self.destroy_subscription(sub)
+            self._subscriptions_in = [self.create_subscription(NavSatFix, INPUT_FIX, self._on_fix, INPUT_QOS)]
+            if config.velocity_source == INPUT_VEL:
+                self._subscriptions_in.append(
+                    self.create_subscription(TwistStamped, INPUT_VEL, self._on_vel, INPUT_QOS)
+                )
+            else:
+                self._subscriptions_in.append(
+                    self.create_subscription(Odometry, INPUT_ODOM, self._on_odom, INPUT_QOS)
+                )
+        if config.publish_true_heading and TOPIC_TRUE not in self._output_pubs:
+            self._output_pubs[TOPIC_TRUE] = self.create_publisher(Imu, TOPIC_TRUE, 10)
+        elif not config.publish_true_heading and TOPIC_TRUE in self._output_pubs:
+            self.destroy_publisher(self._output_pubs.pop(TOPIC_TRUE))
+        if old is None or (old.nmea_udp, old.nmea_rate_hz) != (config.nmea_udp, config.nmea_rate_hz):
+            if self._nmea_timer is not None:
+                self.destroy_timer(self._nmea_timer)
+                self._nmea_timer = None
+            if self._nmea is not None:
+                self._nmea.close()
+                self._nmea = None
+            if config.nmea_udp:
+                self._nmea = nmea.UdpSender(config.nmea_udp)
+                self._nmea_timer = self.create_timer(1.0 / config.nmea_rate_hz, self._on_nmea)
+
+    # -- callbacks -----------------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_fix(self, msg: NavSatFix) -> None:
+        self.pipeline.on_fix(msg, self._now_ns())
+
+    def _on_vel(self, msg: TwistStamped) -> None:
+        self.pipeline.on_vel(msg, self._now_ns())
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.pipeline.on_odom(msg, self._now_ns())
+
+    def _on_tick(self) -> None:
+        now = self._now_ns()
+        period = NS / self.pipeline.config.rate_hz
+        if self._last_tick_ns is not None and now - self._last_tick_ns > 1.5 * period:
+            self._late_ticks += 1
+        self._last_tick_ns = now
+        self._ticks += 1
+        for topic, message in self.pipeline.tick(now):
+            if topic == TOPIC_DIAGNOSTICS:
+                self._add_node_diagnostics(message)
+            publisher = self._output_pubs.get(topic)
+            if publisher is not None:
+                publisher.publish(message)
+
+    def _add_node_diagnostics(self, array: DiagnosticArray) -> None:
+        values = [
+            KeyValue(key="ticks", value=str(self._ticks)),
+            KeyValue(key="late_ticks", value=str(self._late_ticks)),
+            KeyValue(key="nmea_udp", value=self.pipeline.config.nmea_udp or "off"),
+        ]
+        if self._nmea is not None:
+            values.append(KeyValue(key="nmea_sent", value=str(self._nmea.sent)))
+            values.append(KeyValue(key="nmea_errors", value=str(self._nmea.errors)))
+        array.status[0].values.extend(values)
+
+    def _on_nmea(self) -> None:
+        if self._nmea is None:
+            return
+        out = self.pipeline.latest
+        if out is None:
+            self._nmea.send(nmea.heading_sentences(None, None, False))
+        else:
+            self._nmea.send(nmea.heading_sentences(out.heading, out.rate_of_turn, out.valid))
+
+    def destroy_node(self) -> None:
+        """Close the UDP socket, then destroy the node."""
+        if self._nmea is not None:
+            self._nmea.close()
+            self._nmea = None
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``gyrocompass_node`` console script (ros2/examples idiom)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = GyrocompassNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ParameterError, ParameterException) as error:
+        print(f"gyrocompass_node: error: {error}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,226 @@
+"""Parameters of ``gyrocompass_node``: names, defaults, ranges and validation (ROS-free).
+
+The node declares these with descriptors; the same table validates them in the node's
+set-parameters callback and in offline users of :class:`~gyrocompass_sim.ros.pipeline.CompassPipeline`.
+A rejection raises :class:`ParameterError` whose message names the parameter, the value and the
+allowed range. Angles in degrees only in names ending ``_deg``; everything else SI.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+from ..core.params import CompassParameters, ParameterError, resolve
+
+NMEA_RATES_HZ = (1, 5, 10, 50)
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter: default value, meaning, and either a numeric range or a set of choices."""
+
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[Any, ...] | None = None
+    length: int | None = None  # for float arrays
+
+    @property
+    def allowed(self) -> str:
+        """The allowed values as text, e.g. ``[0.1, 200]`` or ``{auto, manual, off}``."""
+        if self.choices is not None:
+            return "{" + ", ".join(str(c) for c in self.choices) + "}"
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        text = f"[{lo}, {hi}]"
+        return f"{self.length} values in {text}" if self.length else text
+
+
+SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "compass",
+        "roitenberg1964",
+        "compass model: preset roitenberg1964 or space, or a YAML path / file name under config/",
+    ),
+    ParameterSpec("design_latitude_deg", 60.0, "design latitude for epsilon by (5.4) [deg]", -84.0, 84.0),
+    ParameterSpec(
+        "rate_hz", 10.0, "output rate of heading, heading/deviation, heading/true [Hz]", 0.1, 200.0
+    ),
+    ParameterSpec("max_step_s", 1.0, "largest RK4 substep of the integration [s]", 0.001, 10.0),
+    ParameterSpec(
+        "torque_psd",
+        [0.0, 0.0, 0.0, 0.0],
+        "white random torque intensities for M_zeta, M_x*, M_z, M_y1 [N^2*m^2*s]",
+        0.0,
+        1.0,
+        length=4,
+    ),
+    ParameterSpec("seed", 0, "seed of the random torque generator", 0, 2**31 - 1),
+    ParameterSpec(
+        "start",
+        "steady",
+        "initial state: steady (all rates zero) or zero (x = 0)",
+        choices=("steady", "zero"),
+    ),
+    ParameterSpec(
+        "correction",
+        "auto",
+        "speed/latitude correction: auto (from inputs), manual (parameters), off (indicated heading)",
+        choices=("auto", "manual", "off"),
+    ),
+    ParameterSpec("manual_speed_mps", 0.0, "speed for the manual correction [m/s]", 0.0, 100.0),
+    ParameterSpec("manual_latitude_deg", 60.0, "latitude for the manual correction [deg]", -85.0, 85.0),
+    ParameterSpec("input_timeout_s", 2.0, "inputs older than this are stale [s]", 0.01, 3600.0),
+    ParameterSpec("frame_id", "gyrocompass", "frame_id of the output messages"),
+    ParameterSpec("nmea_udp", "", "NMEA 0183 UDP target host:port (e.g. 127.0.0.1:10110); empty = off"),
+    ParameterSpec("nmea_rate_hz", 10, "NMEA sentence rate [Hz]", choices=NMEA_RATES_HZ),
+    ParameterSpec("publish_true_heading", True, "publish the ship's true heading on heading/true"),
+    ParameterSpec(
+        "velocity_source", "vel", "velocity input: vel (TwistStamped, ENU) or odom", choices=("vel", "odom")
+    ),
+    ParameterSpec(
+        "odom_twist_frame",
+        "body",
+        "frame of odom twist: body (child_frame_id, forward-left-up, nav_msgs convention) or world (ENU)",
+        choices=("body", "world"),
+    ),
+    ParameterSpec(
+        "heading_accuracy_deg",
+        0.25,
+        "static heading accuracy, RMS at the equator, scaled by sec(latitude) (IMO: 0.25) [deg]",
+        0.0,
+        10.0,
+    ),
+    ParameterSpec("accel_window_s", 4.0, "window of the least-squares acceleration fit [s]", 0.2, 120.0),
+    ParameterSpec(
+        "accel_fit_order",
+        1,
+        "polynomial order of the acceleration fit (1: lag window/2, 2: no lag)",
+        choices=(1, 2),
+    ),
+    ParameterSpec(
+        "cog_min_speed_mps", 0.5, "below this speed the course over ground is held [m/s]", 0.0, 10.0
+    ),
+)
+
+SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
+
+
+def _number(spec: ParameterSpec, value: Any, integer: bool) -> float | int:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{spec.name} = {value!r} is not a number; allowed: {spec.allowed}")
+    if integer and (not float(value).is_integer()):
+        raise ParameterError(f"{spec.name} = {value!r} is not an integer; allowed: {spec.allowed}")
+    number = float(value)
+    ok = math.isfinite(number)
+    if ok and spec.low is not None:
+        ok = number >= spec.low
+    if ok and spec.high is not None:
+        ok = number <= spec.high
+    if not ok:
+        raise ParameterError(f"{spec.name} = {value!r} is outside the allowed range {spec.allowed}")
+    return int(number) if integer else number
+
+
+def validate_parameter(name: str, value: Any) -> Any:
+    """Return the value normalised (ints accepted for floats), or raise :class:`ParameterError`."""
+    spec = SPEC_BY_NAME.get(name)
+    if spec is None:
+        raise ParameterError(f"{name} is not a parameter of gyrocompass_node")
+    default = spec.default
+    if spec.choices is not None:
+        candidate = value
+        if isinstance(default, int) and isinstance(value, float) and value.is_integer():
+            candidate = int(value)
+        if candidate not in spec.choices or isinstance(candidate, bool):
+            raise ParameterError(f"{name} = {value!r} is not one of the allowed values {spec.allowed}")
+        return candidate
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(f"{name} = {value!r} is not a boolean; allowed: {{true, false}}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ParameterError(f"{name} = {value!r} is not a string")
+        if name == "nmea_udp":
+            from .nmea import parse_target
+
+            parse_target(value)
+        if name == "compass":
+            resolve(value)  # raises ParameterError naming the value
+        return value
+    if isinstance(default, list):
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+            raise ParameterError(f"{name} = {value!r} is not a list; allowed: {spec.allowed}")
+        if len(value) != spec.length:
+            raise ParameterError(
+                f"{name} = {list(value)!r} must have {spec.length} entries; allowed: {spec.allowed}"
+            )
+        for i, item in enumerate(value):
+            try:
+                _number(spec, item, integer=False)
+            except ParameterError:
+                raise ParameterError(
+                    f"{name}[{i}] = {item!r} (in {list(value)!r}) is outside the allowed range {spec.allowed}"
+                ) from None
+        return [float(v) for v in value]
+    return _number(spec, value, integer=isinstance(default, int))
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Validated configuration of the compass pipeline; field names are the node's parameters."""
+
+    compass: str = "roitenberg1964"
+    design_latitude_deg: float = 60.0
+    rate_hz: float = 10.0
+    max_step_s: float = 1.0
+    torque_psd: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    seed: int = 0
+    start: str = "steady"
+    correction: str = "auto"
+    manual_speed_mps: float = 0.0
+    manual_latitude_deg: float = 60.0
+    input_timeout_s: float = 2.0
+    frame_id: str = "gyrocompass"
+    nmea_udp: str = ""
+    nmea_rate_hz: int = 10
+    publish_true_heading: bool = True
+    velocity_source: str = "vel"
+    odom_twist_frame: str = "body"
+    heading_accuracy_deg: float = 0.25
+    accel_window_s: float = 4.0
+    accel_fit_order: int = 1
+    cog_min_speed_mps: float = 0.5
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> PipelineConfig:
+        """Validate a mapping of parameter values (unknown names are refused; missing ones default)."""
+        known = {f.name for f in fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for name, value in values.items():
+            if name not in known:
+                raise ParameterError(f"{name} is not a parameter of gyrocompass_node")
+            checked = validate_parameter(name, value)
+            kwargs[name] = tuple(checked) if name == "torque_psd" else checked
+        return cls(**kwargs)
+
+    def compass_parameters(self) -> CompassParameters:
+        """The compass model of ``compass`` at ``design_latitude_deg`` (raises :class:`ParameterError`)."""
+        return resolve(self.compass, math.radians(self.design_latitude_deg))
+
+    def replace(self, **changes: Any) -> PipelineConfig:
+        """A copy with some parameters changed (validated)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values["torque_psd"] = list(values["torque_psd"])
+        values.update(changes)
+        return PipelineConfig.from_mapping(values)
+
+
+PHYSICS_FIELDS = ("compass", "design_latitude_deg", "max_step_s", "torque_psd", "seed", "start")
+"""Changing any of these restarts the integration from the configured start."""

@@ -1,0 +1,694 @@
+"""The gyrocompass node's logic without spinning: messages and a clock value in, messages out.
+
+:class:`CompassPipeline` is driven purely by message objects and nanosecond clock values, so the
+live node (``gyrocompass_node``) and offline tools (bag replay) share it and get identical,
+seed-deterministic results for the same call sequence::
+
+    pipeline = CompassPipeline(PipelineConfig(rate_hz=10.0))
+    pipeline.on_fix(navsatfix_msg, receive_ns)        # sensor_msgs/NavSatFix
+    pipeline.on_vel(twist_stamped_msg, receive_ns)    # geometry_msgs/TwistStamped (ENU)
+    pipeline.on_odom(odometry_msg, receive_ns)        # nav_msgs/Odometry (velocity_source = odom)
+    for topic, message in pipeline.tick(now_ns):      # call at rate_hz
+        publish(topic, message)
+
+Three layers, kept apart: **parsing** (``parse_fix``/``parse_vel``/``parse_odom``: message -> sample or
+:class:`InputRejected`), **policy** (:class:`CompassPipeline`: acceleration estimator, integration,
+validity/staleness state machine, correction mode) and **publishing** (``*_message`` builders).
+
+Policy, in short (SI and radians throughout):
+
+- The integration starts (from the ``start`` state of the core) at the first tick with a valid fix
+  and velocity; before that only diagnostics are produced (state ``invalid``).
+- Each tick advances the state from the previous tick's time to ``now`` with the motion held at
+  the midpoint: latitude from the last fix propagated by φ' = v_N/R, velocity and acceleration from
+  :class:`~gyrocompass_sim.ros.accel.AccelerationEstimator` extrapolated linearly (at most
+  ``input_timeout_s``).
+- Inputs older than ``input_timeout_s`` (by receive time) are stale: the compass keeps integrating
+  on the last valid latitude and velocity with zero acceleration (steady motion: holding a turn's
+  acceleration with a frozen velocity would be inconsistent), the heading variance becomes
+  :data:`UNKNOWN_VARIANCE`, ``auto`` correction falls back to the indicated heading, NMEA THS mode V.
+- Invalid messages (non-finite fields, fix status < 0, latitude beyond the compass limit) are
+  rejected, counted and reported, never used.
+- The clock running backwards (a looping bag, a reset simulation) resets the estimator and the
+  input ages and continues from the current state; stamps jumping back do the same to the estimator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, NavSatFix
+
+from ..core import (
+    CompassParameters,
+    MotionInput,
+    ParameterError,
+    RealTimeStepper,
+    equilibrium,
+    fixed_foundation,
+    steady_start,
+    wrap_angle,
+    zero_start,
+)
+from ..core.dynamics import ModelConstants, rates
+from .accel import AccelerationEstimator, VelocityEstimate
+from .parameters import PHYSICS_FIELDS, PipelineConfig
+
+NS = 1_000_000_000
+TWO_PI = 2.0 * math.pi
+
+TOPIC_HEADING = "heading"
+TOPIC_DEVIATION = "heading/deviation"
+TOPIC_TRUE = "heading/true"
+TOPIC_DIAGNOSTICS = "diagnostics"
+INPUT_FIX, INPUT_VEL, INPUT_ODOM = "fix", "vel", "odom"
+
+UNKNOWN_VARIANCE = 1.0e6
+"""Variance [rad²] for what is not measured (roll, pitch) and for the heading while inputs are stale."""
+RATE_OF_TURN_VARIANCE = math.radians(0.1) ** 2
+"""Variance of the rate of turn [rad²/s²] (0.1 °/s RMS, from the acceleration fit)."""
+DIAGNOSTICS_PERIOD_NS = NS
+MAX_TICK_S = 3600.0
+"""A forward clock jump longer than this [s] is integrated only over this length."""
+
+STATE_SETTLING = "settling"
+STATE_SETTLED = "settled"
+STATE_STALE = "inputs stale"
+STATE_INVALID = "invalid"
+STATE_DEGRADED = "degraded"
+_LEVELS = {
+    STATE_SETTLED: DiagnosticStatus.OK,
+    STATE_SETTLING: DiagnosticStatus.WARN,
+    STATE_DEGRADED: DiagnosticStatus.WARN,
+    STATE_STALE: DiagnosticStatus.STALE,
+    STATE_INVALID: DiagnosticStatus.ERROR,
+}
+
+
+# ----------------------------------------------------------------------------------------------
+# Parsing: message -> sample, or InputRejected naming the field
+# ----------------------------------------------------------------------------------------------
+class InputRejected(ValueError):
+    """An input message that must not be used; the message says why."""
+
+
+@dataclass(frozen=True)
+class FixSample:
+    """Latitude φ [rad] at ``stamp_ns``."""
+
+    stamp_ns: int
+    latitude: float
+
+
+@dataclass(frozen=True)
+class VelSample:
+    """Velocity over ground (ENU) [m/s] at ``stamp_ns``; for odom also the ship's heading ψ [rad,
+    clockwise from North] and its rate [rad/s]."""
+
+    stamp_ns: int
+    v_east: float
+    v_north: float
+    heading: float | None = None
+    heading_rate: float | None = None
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """A builtin_interfaces/Time in nanoseconds."""
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Nanoseconds (≥ 0) as builtin_interfaces/Time."""
+    ns = max(0, int(ns))
+    return Time(sec=ns // NS, nanosec=ns % NS)
+
+
+def _stamp_or_receive(stamp: Time, receive_ns: int) -> int:
+    """The header stamp, or the receive time when the stamp is unset (zero)."""
+    ns = stamp_to_ns(stamp)
+    return ns if ns > 0 else int(receive_ns)
+
+
+def _finite(label: str, **values: float) -> None:
+    for name, value in values.items():
+        if not math.isfinite(value):
+            raise InputRejected(f"{label} {name} = {value!r} is not finite")
+
+
+def parse_fix(msg: NavSatFix, receive_ns: int, params: CompassParameters) -> FixSample:
+    """Latitude from a NavSatFix; rejects status < 0 (no fix), non-finite or beyond-limit latitude."""
+    if int(msg.status.status) < 0:
+        raise InputRejected(f"fix status = {int(msg.status.status)} (no fix)")
+    _finite("fix", latitude=float(msg.latitude))
+    latitude = math.radians(float(msg.latitude))
+    try:
+        params.check_latitude(latitude, "fix latitude")
+    except ParameterError as error:
+        raise InputRejected(str(error)) from None
+    return FixSample(_stamp_or_receive(msg.header.stamp, receive_ns), latitude)
+
+
+def parse_vel(msg: TwistStamped, receive_ns: int) -> VelSample:
+    """Velocity from a TwistStamped in ENU world axes (linear.x = east, linear.y = north)."""
+    v_east, v_north = float(msg.twist.linear.x), float(msg.twist.linear.y)
+    _finite("vel", **{"linear.x": v_east, "linear.y": v_north})
+    return VelSample(_stamp_or_receive(msg.header.stamp, receive_ns), v_east, v_north)
+
+
+def parse_odom(msg: Odometry, receive_ns: int, twist_frame: str = "body") -> VelSample:
+    """Heading from the orientation (ENU yaw -> ψ = π/2 − yaw) and velocity from the twist.
+
+    ``twist_frame = body`` (nav_msgs convention, twist in child_frame_id, forward-left-up):
+    v_E = u sin ψ − v_l cos ψ, v_N = u cos ψ + v_l sin ψ (PHYSICS.md §1.4); ``world``: ENU.
+    """
+    q = msg.pose.pose.orientation
+    qx, qy, qz, qw = float(q.x), float(q.y), float(q.z), float(q.w)
+    u, v_l, yaw_rate = (
+        float(msg.twist.twist.linear.x),
+        float(msg.twist.twist.linear.y),
+        float(msg.twist.twist.angular.z),
+    )
+    _finite("odom", **{"orientation.x": qx, "orientation.y": qy, "orientation.z": qz, "orientation.w": qw})
+    _finite("odom", **{"twist.linear.x": u, "twist.linear.y": v_l, "twist.angular.z": yaw_rate})
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not 0.5 < norm < 1.5:
+        raise InputRejected(f"odom orientation quaternion norm = {norm:g} is not 1")
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    heading = (math.pi / 2 - yaw) % TWO_PI
+    if twist_frame == "body":
+        s, c = math.sin(heading), math.cos(heading)
+        v_east, v_north = u * s - v_l * c, u * c + v_l * s
+    else:
+        v_east, v_north = u, v_l
+    return VelSample(_stamp_or_receive(msg.header.stamp, receive_ns), v_east, v_north, heading, -yaw_rate)
+
+
+# ----------------------------------------------------------------------------------------------
+# Policy
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class HeadingOutput:
+    """What the compass shows at ``stamp_ns`` (radians, headings clockwise from North in [0, 2π)).
+
+    heading/rate_of_turn: the published heading and its rate [rad/s, positive to starboard];
+    true_heading/true_rate: the ship's; variance: heading variance [rad²]; valid: inputs fresh;
+    alpha, beta, gamma, delta: the gyrosphere state; alpha_star, delta_star: (3.3), (4.2);
+    x1 = α − α*; total_deviation = published − true (wrapped); correction: the correction applied [rad].
+    """
+
+    stamp_ns: int
+    heading: float
+    rate_of_turn: float
+    true_heading: float
+    true_rate: float
+    variance: float
+    valid: bool
+    alpha: float
+    beta: float
+    gamma: float
+    delta: float
+    alpha_star: float
+    delta_star: float
+    x1: float
+    total_deviation: float
+    correction: float
+    latitude: float
+    state: str
+
+
+class CompassPipeline:
+    """Acceleration estimator, real-time stepper, validity state machine and correction mode."""
+
+    def __init__(self, config: PipelineConfig | None = None, name: str = "gyrocompass_node") -> None:
+        self.name = name
+        self.config = config or PipelineConfig()
+        self.params = self.config.compass_parameters()
+        self.constants = ModelConstants.from_parameters(self.params)
+        self.estimator = self._new_estimator()
+        self.latest: HeadingOutput | None = None
+        self.state = STATE_INVALID
+        self.message = "waiting for a valid fix and velocity"
+        self._stepper: RealTimeStepper | None = None
+        self._t_state: int | None = None
+        self._start_ns: int | None = None
+        self._integrated_s = 0.0
+        self._last_tick: int | None = None
+        self._last_diag: int | None = None
+        self._fix: FixSample | None = None
+        self._fix_rx: int | None = None
+        self._vel_ref: tuple[int, int] | None = None  # (stamp, receive) of the newest velocity sample
+        self._vel_rx: int | None = None
+        self._held: VelocityEstimate | None = None
+        self._odom_heading: VelSample | None = None
+        self._cog: float | None = None
+        self._rejected = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
+        self._last_reject: dict[str, tuple[int, str]] = {}
+        self._clock_jumps = 0
+        self._out_of_order = 0
+        self._last_event = ""
+        self._ff_cache: tuple[float, Any] | None = None
+
+    # -- configuration -------------------------------------------------------------------------
+    def _new_estimator(self) -> AccelerationEstimator:
+        return AccelerationEstimator(self.config.accel_window_s, self.config.accel_fit_order)
+
+    def configure(self, config: PipelineConfig) -> None:
+        """Apply a new configuration. Physics changes restart the integration at the next tick."""
+        old = self.config
+        params = config.compass_parameters()  # raises before anything changes
+        self.config = config
+        if any(getattr(old, f) != getattr(config, f) for f in PHYSICS_FIELDS) or params != self.params:
+            self.params = params
+            self.constants = ModelConstants.from_parameters(params)
+            self._stepper = None
+            self._ff_cache = None
+            self._last_event = "physics parameters changed: integration restarted"
+        if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
+            self.estimator = self._new_estimator()
+            self._vel_ref = None
+
+    # -- inputs --------------------------------------------------------------------------------
+    def _reject(self, source: str, receive_ns: int, reason: str) -> str:
+        self._rejected[source] += 1
+        self._last_reject[source] = (int(receive_ns), reason)
+        return reason
+
+    def on_fix(self, msg: NavSatFix, receive_ns: int) -> str | None:
+        """Take a NavSatFix received at ``receive_ns``; returns the rejection reason or None."""
+        try:
+            sample = parse_fix(msg, receive_ns, self.params)
+        except InputRejected as error:
+            return self._reject(INPUT_FIX, receive_ns, str(error))
+        self._fix, self._fix_rx = sample, int(receive_ns)
+        return None
+
+    def on_vel(self, msg: TwistStamped, receive_ns: int) -> str | None:
+        """Take a TwistStamped (ENU) received at ``receive_ns``; ignored unless velocity_source = vel."""
+        if self.config.velocity_source != INPUT_VEL:
+            return "ignored: velocity_source is not vel"
+        try:
+            sample = parse_vel(msg, receive_ns)
+        except InputRejected as error:
+            return self._reject(INPUT_VEL, receive_ns, str(error))
+        return self._take_velocity(sample, receive_ns)
+
+    def on_odom(self, msg: Odometry, receive_ns: int) -> str | None:
+        """Take an Odometry received at ``receive_ns``; ignored unless velocity_source = odom."""
+        if self.config.velocity_source != INPUT_ODOM:
+            return "ignored: velocity_source is not odom"
+        try:
+            sample = parse_odom(msg, receive_ns, self.config.odom_twist_frame)
+        except InputRejected as error:
+            return self._reject(INPUT_ODOM, receive_ns, str(error))
+        return self._take_velocity(sample, receive_ns)
+
+    def _take_velocity(self, sample: VelSample, receive_ns: int) -> str | None:
+        outcome = self.estimator.add(sample.stamp_ns, sample.v_east, sample.v_north)
+        if outcome == "out_of_order":
+            self._out_of_order += 1
+            return "dropped: stamp older than the newest sample"
+        if outcome == "reset":
+            self._last_event = "velocity stamps jumped back: acceleration estimator reset"
+        self._vel_ref = (sample.stamp_ns, int(receive_ns))
+        self._vel_rx = int(receive_ns)
+        self._held = self.estimator.estimate()
+        if sample.heading is not None:
+            self._odom_heading = sample
+        return None
+
+    # -- motion --------------------------------------------------------------------------------
+    def _fresh(self, now: int) -> bool:
+        timeout = self.config.input_timeout_s * NS
+        return (
+            self._fix_rx is not None
+            and self._vel_rx is not None
+            and now - self._fix_rx <= timeout
+            and now - self._vel_rx <= timeout
+        )
+
+    def _extrapolation_s(self, t: int, stamp: int, receive: int) -> float:
+        """Seconds from a sample to t: by stamp if stamps agree with the clock, else by receive time."""
+        timeout = self.config.input_timeout_s
+        ref = stamp if abs(receive - stamp) <= timeout * NS else receive
+        return min(max((t - ref) / NS, 0.0), timeout)
+
+    def _velocity(self) -> VelocityEstimate:
+        """The live fit, or the last one held (zero acceleration) after the estimator was reset."""
+        est = self.estimator.estimate()
+        if est is not None:
+            return est
+        assert self._held is not None
+        held = self._held
+        return VelocityEstimate(held.stamp_ns, held.v_east, held.v_north, 0.0, 0.0, False, 0, 0.0)
+
+    def _motion(self, t: int, fresh: bool) -> tuple[MotionInput, VelocityEstimate]:
+        est = self._velocity()
+        assert self._fix is not None and self._fix_rx is not None
+        if fresh and self._vel_ref is not None:
+            tau = self._extrapolation_s(t, *self._vel_ref)
+            v_east, v_north = est.v_east + est.a_east * tau, est.v_north + est.a_north * tau
+            a_east, a_north = est.a_east, est.a_north
+            tau_fix = self._extrapolation_s(t, self._fix.stamp_ns, self._fix_rx)
+            latitude = self._fix.latitude + v_north * tau_fix / self.params.earth.radius
+            limit = self.params.latitude_limit - 1e-9
+            latitude = min(max(latitude, -limit), limit)
+        else:
+            v_east, v_north, a_east, a_north = est.v_east, est.v_north, 0.0, 0.0
+            latitude = self._fix.latitude
+        return MotionInput(latitude, v_east, v_north, a_east, a_north), est
+
+    def _true_heading(self, t: int, motion: MotionInput, fresh: bool) -> tuple[float, float]:
+        """The ship's true heading ψ [rad] and rate [rad/s]: odom orientation, or course over ground."""
+        if self.config.velocity_source == INPUT_ODOM and self._odom_heading is not None:
+            odom = self._odom_heading
+            rate = odom.heading_rate if fresh and odom.heading_rate is not None else 0.0
+            tau = self._extrapolation_s(t, odom.stamp_ns, self._vel_rx or odom.stamp_ns) if fresh else 0.0
+            return (odom.heading + rate * tau) % TWO_PI, rate
+        speed = math.hypot(motion.v_east, motion.v_north)
+        if speed >= max(self.config.cog_min_speed_mps, 1e-6):
+            self._cog = math.atan2(motion.v_east, motion.v_north) % TWO_PI
+            rate = (motion.v_north * motion.a_east - motion.v_east * motion.a_north) / (speed * speed)
+            return self._cog, rate if fresh else 0.0
+        return (self._cog if self._cog is not None else 0.0), 0.0
+
+    # -- clock ---------------------------------------------------------------------------------
+    def _clock_jumped_back(self, now: int) -> None:
+        assert self._last_tick is not None
+        jump = (self._last_tick - now) / NS
+        self._clock_jumps += 1
+        self.estimator.reset()
+        self.estimator.resets += 1
+        self._vel_ref = None if self._vel_ref is None else (self._vel_ref[0], now)
+        if self._fix_rx is not None:
+            self._fix_rx = now
+        if self._vel_rx is not None:
+            self._vel_rx = now
+        if self._t_state is not None:
+            self._t_state = now
+        self._last_diag = None
+        self._last_event = f"clock jumped back by {jump:.3f} s: estimator reset, integration continues"
+
+    def _start(self, now: int) -> None:
+        motion, _ = self._motion(now, True)
+        start = steady_start if self.config.start == "steady" else zero_start
+        state = start(motion, self.params)
+        self._stepper = RealTimeStepper(
+            self.params,
+            state,
+            max_step=self.config.max_step_s,
+            torque_psd=self.config.torque_psd,
+            rng=np.random.default_rng(self.config.seed),
+        )
+        self._t_state = now
+        self._start_ns = now
+        self._integrated_s = 0.0
+
+    # -- the tick ------------------------------------------------------------------------------
+    def tick(self, now_ns: int) -> list[tuple[str, Any]]:
+        """Advance the compass to ``now_ns`` and return the ``(topic, message)`` pairs to publish."""
+        now = int(now_ns)
+        if self._last_tick is not None and now < self._last_tick:
+            self._clock_jumped_back(now)
+        fresh = self._fresh(now) and self._held is not None and self._fix is not None
+        out: list[tuple[str, Any]] = []
+        try:
+            if self._stepper is None:
+                if fresh:
+                    self._start(now)
+            else:
+                assert self._t_state is not None
+                dt = (now - self._t_state) / NS
+                if dt > 0.0:
+                    mid = self._t_state + (now - self._t_state) // 2
+                    motion, _ = self._motion(mid, fresh)
+                    self._stepper.step(min(dt, MAX_TICK_S), motion)
+                    self._integrated_s += min(dt, MAX_TICK_S)
+                    self._t_state = now
+        except (ParameterError, FloatingPointError, ValueError) as error:
+            self._stepper = None
+            self.latest = None
+            self._last_event = f"integration stopped: {error}; restarting from the next valid inputs"
+        if self._stepper is not None:
+            output = self._output(now, fresh)
+            self.latest = output
+            out.extend(self._messages(output))
+        else:
+            self.state = STATE_INVALID
+            self.message = self._waiting_message(now)
+        self._last_tick = now
+        if self._last_diag is None or now - self._last_diag >= DIAGNOSTICS_PERIOD_NS:
+            self._last_diag = now
+            out.append((TOPIC_DIAGNOSTICS, self.diagnostics(now)))
+        return out
+
+    def _waiting_message(self, now: int) -> str:
+        parts = []
+        if self._fix is None:
+            parts.append("no valid fix yet")
+        if self._held is None:
+            parts.append(f"no valid {self.config.velocity_source} yet")
+        if not parts:
+            parts.append("inputs stale")
+        reasons = [f"{k}: {v[1]}" for k, v in sorted(self._last_reject.items()) if now - v[0] <= 10 * NS]
+        text = "waiting: " + ", ".join(parts)
+        if self._last_event:
+            text += f"; {self._last_event}"
+        return text + (f"; rejected {'; '.join(reasons)}" if reasons else "")
+
+    def _torque_variance(self, latitude: float) -> float:
+        """var x1 [rad²] built up by the random torque M_z by (6.9) (fixed-foundation theory)."""
+        s_mz = self.config.torque_psd[2]
+        if s_mz <= 0.0:
+            return 0.0
+        if self._ff_cache is None or abs(self._ff_cache[0] - latitude) > 1e-4:
+            self._ff_cache = (latitude, fixed_foundation(latitude, self.params))
+        return float(self._ff_cache[1].variance(self._integrated_s, s_mz, self.params)[0, 0])
+
+    def static_variance(self, latitude: float) -> float:
+        """(heading_accuracy_deg · sec φ)² in rad²."""
+        return (math.radians(self.config.heading_accuracy_deg) / math.cos(latitude)) ** 2
+
+    def _output(self, now: int, fresh: bool) -> HeadingOutput:
+        assert self._stepper is not None
+        motion, est = self._motion(now, fresh)
+        alpha, beta, gamma, delta = self._stepper.state
+        eq = equilibrium(motion, self.params)
+        psi, psi_rate = self._true_heading(now, motion, fresh)
+        alpha_rate = rates(self._stepper.state, motion, self.constants)[0]
+        indicated = (psi + alpha) % TWO_PI
+        indicated_rate = psi_rate + alpha_rate
+        mode = self.config.correction
+        correction, correction_rate = 0.0, 0.0
+        if mode == "auto" and fresh:
+            correction, correction_rate = eq.alpha_star, self._alpha_star_rate(motion)
+        elif mode == "manual":
+            correction, correction_rate = self._manual_correction(indicated, indicated_rate)
+        heading = (indicated - correction) % TWO_PI
+        x1 = wrap_angle(alpha - eq.alpha_star)
+        accuracy = math.radians(self.config.heading_accuracy_deg) / math.cos(motion.latitude)
+        if not fresh:
+            self.state = STATE_INVALID if self._recent_rejection(now) else STATE_STALE
+            variance = UNKNOWN_VARIANCE
+        else:
+            variance = self.static_variance(motion.latitude) + self._torque_variance(motion.latitude)
+            if self._recent_rejection(now) or not est.ready:
+                self.state = STATE_DEGRADED
+            elif abs(x1) > accuracy:
+                self.state = STATE_SETTLING
+            else:
+                self.state = STATE_SETTLED
+        self.message = self._state_message(now, fresh, est)
+        return HeadingOutput(
+            stamp_ns=now,
+            heading=heading,
+            rate_of_turn=indicated_rate - correction_rate,
+            true_heading=psi,
+            true_rate=psi_rate,
+            variance=variance,
+            valid=fresh,
+            alpha=wrap_angle(alpha),
+            beta=beta,
+            gamma=gamma,
+            delta=delta,
+            alpha_star=eq.alpha_star,
+            delta_star=eq.delta_star,
+            x1=x1,
+            total_deviation=wrap_angle(heading - psi),
+            correction=correction,
+            latitude=motion.latitude,
+            state=self.state,
+        )
+
+    def _alpha_star_rate(self, motion: MotionInput) -> float:
+        """dα*/dt [rad/s] of (3.3) along the motion: E = RU cos φ + v_E, N = v_N, φ' = v_N/R."""
+        earth = self.params.earth
+        e = earth.radius * earth.rotation_rate * math.cos(motion.latitude) + motion.v_east
+        n = motion.v_north
+        e_dot = motion.a_east - earth.rotation_rate * math.sin(motion.latitude) * motion.v_north
+        return (e * motion.a_north - n * e_dot) / (e * e + n * n)
+
+    def _manual_correction(self, heading: float, heading_rate: float) -> tuple[float, float]:
+        """α* (3.3) from manual speed and latitude, resolved along the compass heading, and its rate."""
+        earth = self.params.earth
+        v = self.config.manual_speed_mps
+        e0 = earth.radius * earth.rotation_rate * math.cos(math.radians(self.config.manual_latitude_deg))
+        s, c = math.sin(heading), math.cos(heading)
+        e, n = e0 + v * s, v * c
+        d_dpsi = (e * (-v * s) - n * (v * c)) / (e * e + n * n)
+        return math.atan2(n, e), d_dpsi * heading_rate
+
+    def _recent_rejection(self, now: int) -> bool:
+        """The newest message of some input was rejected within the timeout."""
+        timeout = self.config.input_timeout_s * NS
+        valid_rx = {INPUT_FIX: self._fix_rx, INPUT_VEL: self._vel_rx, INPUT_ODOM: self._vel_rx}
+        for source, (rx, _) in self._last_reject.items():
+            last_valid = valid_rx[source]
+            if now - rx <= timeout and (last_valid is None or rx >= last_valid):
+                return True
+        return False
+
+    def _state_message(self, now: int, fresh: bool, est: VelocityEstimate) -> str:
+        parts = []
+        if not fresh:
+            parts.append(
+                f"inputs older than {self.config.input_timeout_s:g} s: integrating on the last valid motion"
+            )
+            if self.config.correction == "auto":
+                parts.append("auto correction fell back to the uncorrected (indicated) heading")
+        if not est.ready:
+            parts.append("acceleration estimator filling its window (acceleration taken as zero)")
+        for source, (rx, reason) in sorted(self._last_reject.items()):
+            if now - rx <= self.config.input_timeout_s * NS:
+                parts.append(f"rejected {source}: {reason}")
+        if self._last_event:
+            parts.append(self._last_event)
+        return "; ".join(parts) if parts else self.state
+
+    # -- diagnostics ---------------------------------------------------------------------------
+    def diagnostics(self, now: int) -> DiagnosticArray:
+        """The 1 Hz DiagnosticArray: state, gyrosphere angles, correction mode, input ages."""
+        status = DiagnosticStatus()
+        status.name = f"{self.name}: gyrocompass"
+        status.hardware_id = f"gyrocompass_sim/{self.params.name}"
+        status.level = _LEVELS[self.state]
+        status.message = f"{self.state}: {self.message}" if self.message != self.state else self.state
+
+        def age(rx: int | None) -> str:
+            return "never" if rx is None else f"{(now - rx) / NS:.3f}"
+
+        est = self.estimator.estimate()
+        out = self.latest if self._stepper is not None else None
+        correction_active = self.config.correction
+        if self.config.correction == "auto" and (out is None or not out.valid):
+            correction_active = "off (auto fallback: no valid inputs)"
+        values = {
+            "state": self.state,
+            "correction": self.config.correction,
+            "correction_active": correction_active,
+            "compass": self.params.name,
+            "epsilon_deg": f"{math.degrees(self.params.epsilon):.4f}",
+            "start": self.config.start,
+            "fix_age_s": age(self._fix_rx),
+            f"{self.config.velocity_source}_age_s": age(self._vel_rx),
+            "input_timeout_s": f"{self.config.input_timeout_s:g}",
+            "accel_ready": str(bool(est and est.ready)).lower(),
+            "accel_samples": str(est.samples if est else 0),
+            "accel_window_s": f"{self.config.accel_window_s:g}",
+            "accel_fit_order": str(self.config.accel_fit_order),
+            "estimator_resets": str(self.estimator.resets),
+            "out_of_order_dropped": str(self._out_of_order),
+            "clock_jumps_back": str(self._clock_jumps),
+            "rejected_fix": str(self._rejected[INPUT_FIX]),
+            f"rejected_{self.config.velocity_source}": str(self._rejected[self.config.velocity_source]),
+            "integration_time_s": f"{self._integrated_s:.3f}",
+            "started_at_s": "never" if self._start_ns is None else f"{self._start_ns / NS:.9f}",
+        }
+        if out is not None:
+            values.update(
+                {
+                    "heading_deg": f"{math.degrees(out.heading):.4f}",
+                    "heading_variance_rad2": f"{out.variance:.6e}",
+                    "alpha_rad": f"{out.alpha:.9e}",
+                    "beta_rad": f"{out.beta:.9e}",
+                    "gamma_rad": f"{out.gamma:.9e}",
+                    "delta_rad": f"{out.delta:.9e}",
+                    "delta_star_rad": f"{out.delta_star:.9e}",
+                    "alpha_star_rad": f"{out.alpha_star:.9e}",
+                    "ballistic_deviation_rad": f"{out.x1:.9e}",
+                    "latitude_deg": f"{math.degrees(out.latitude):.6f}",
+                }
+            )
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray()
+        array.header.stamp = ns_to_stamp(now)
+        array.status = [status]
+        return array
+
+    # -- publishing ----------------------------------------------------------------------------
+    def _messages(self, out: HeadingOutput) -> list[tuple[str, Any]]:
+        frame = self.config.frame_id
+        msgs: list[tuple[str, Any]] = [
+            (TOPIC_HEADING, imu_message(out.stamp_ns, frame, out.heading, out.rate_of_turn, out.variance)),
+            (
+                TOPIC_DEVIATION,
+                deviation_message(out.stamp_ns, frame, out.alpha_star, out.x1, out.total_deviation),
+            ),
+        ]
+        if self.config.publish_true_heading:
+            msgs.append((TOPIC_TRUE, imu_message(out.stamp_ns, frame, out.true_heading, out.true_rate, 0.0)))
+        return msgs
+
+
+# ----------------------------------------------------------------------------------------------
+# Publishing: message builders
+# ----------------------------------------------------------------------------------------------
+def heading_to_yaw(heading: float) -> float:
+    """ENU yaw = π/2 − heading, wrapped to (−π, π] [rad] (REP-103)."""
+    return wrap_angle(math.pi / 2 - heading)
+
+
+def _diag3(a: float, b: float, c: float) -> Sequence[float]:
+    return [a, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, c]
+
+
+def imu_message(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: float, variance: float) -> Imu:
+    """sensor_msgs/Imu (REP-145): yaw-only ENU orientation, heading variance in orientation_covariance[8],
+    roll/pitch unknown (:data:`UNKNOWN_VARIANCE`), yaw rate −rate_of_turn in angular_velocity.z,
+    no linear acceleration (covariance[0] = −1)."""
+    msg = Imu()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    yaw = heading_to_yaw(heading)
+    msg.orientation.z = math.sin(yaw / 2)
+    msg.orientation.w = math.cos(yaw / 2)
+    msg.orientation_covariance = _diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, variance)
+    msg.angular_velocity.z = -rate_of_turn
+    msg.angular_velocity_covariance = _diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, RATE_OF_TURN_VARIANCE)
+    msg.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    return msg
+
+
+def deviation_message(
+    stamp_ns: int, frame_id: str, alpha_star: float, x1: float, total: float
+) -> Vector3Stamped:
+    """geometry_msgs/Vector3Stamped [rad]: x = α*, y = x1 = α − α*, z = published − true heading."""
+    msg = Vector3Stamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = float(alpha_star), float(x1), float(total)
+    return msg
+
+
+def imu_heading(msg: Imu) -> float:
+    """The heading [rad, clockwise from North, in [0, 2π)] carried by an Imu from :func:`imu_message`."""
+    q = msg.orientation
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return (math.pi / 2 - yaw) % TWO_PI
