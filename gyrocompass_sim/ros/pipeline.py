@@ -50,6 +50,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 from ..core import (
     CompassParameters,
     MotionInput,
+    NoEquilibriumError,
     ParameterError,
     RealTimeStepper,
     equilibrium,
@@ -76,6 +77,8 @@ UNKNOWN_VARIANCE = 1.0e6
 RATE_OF_TURN_VARIANCE = math.radians(0.1) ** 2
 """Variance of the rate of turn [rad²/s²] (0.1 °/s RMS, from the acceleration fit)."""
 DIAGNOSTICS_PERIOD_NS = NS
+EVENT_HOLD_NS = 10 * NS
+"""Events (clock jumps, estimator resets, restarts) stay in the diagnostics message this long."""
 MAX_TICK_S = 3600.0
 """A forward clock jump longer than this [s] is integrated only over this length."""
 
@@ -254,6 +257,7 @@ class CompassPipeline:
         self._clock_jumps = 0
         self._out_of_order = 0
         self._last_event = ""
+        self._last_event_ns: int | None = None
         self._ff_cache: tuple[float, Any] | None = None
 
     # -- configuration -------------------------------------------------------------------------
@@ -270,10 +274,19 @@ class CompassPipeline:
             self.constants = ModelConstants.from_parameters(params)
             self._stepper = None
             self._ff_cache = None
-            self._last_event = "physics parameters changed: integration restarted"
+            self._event(self._last_tick, "physics parameters changed: integration restarted")
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
             self.estimator = self._new_estimator()
             self._vel_ref = None
+
+    def _event(self, when: int | None, text: str) -> None:
+        """Remember a notable event for the diagnostics message (shown for EVENT_HOLD_NS)."""
+        self._last_event, self._last_event_ns = text, when
+
+    def _recent_event(self, now: int) -> bool:
+        return bool(self._last_event) and (
+            self._last_event_ns is None or abs(now - self._last_event_ns) <= EVENT_HOLD_NS
+        )
 
     # -- inputs --------------------------------------------------------------------------------
     def _reject(self, source: str, receive_ns: int, reason: str) -> str:
@@ -316,7 +329,7 @@ class CompassPipeline:
             self._out_of_order += 1
             return "dropped: stamp older than the newest sample"
         if outcome == "reset":
-            self._last_event = "velocity stamps jumped back: acceleration estimator reset"
+            self._event(receive_ns, "velocity stamps jumped back: acceleration estimator reset")
         self._vel_ref = (sample.stamp_ns, int(receive_ns))
         self._vel_rx = int(receive_ns)
         self._held = self.estimator.estimate()
@@ -394,12 +407,19 @@ class CompassPipeline:
         if self._t_state is not None:
             self._t_state = now
         self._last_diag = None
-        self._last_event = f"clock jumped back by {jump:.3f} s: estimator reset, integration continues"
+        self._event(now, f"clock jumped back by {jump:.3f} s: estimator reset, integration continues")
 
     def _start(self, now: int) -> None:
         motion, _ = self._motion(now, True)
         start = steady_start if self.config.start == "steady" else zero_start
-        state = start(motion, self.params)
+        try:
+            state = start(motion, self.params)
+        except NoEquilibriumError as error:
+            if self.config.start != "steady":
+                raise
+            # The core's steady-state solver can refuse a converged root (reported); fall back.
+            state = zero_start(motion, self.params)
+            self._event(now, f"steady start failed ({error}); zero start used")
         self._stepper = RealTimeStepper(
             self.params,
             state,
@@ -435,7 +455,7 @@ class CompassPipeline:
         except (ParameterError, FloatingPointError, ValueError) as error:
             self._stepper = None
             self.latest = None
-            self._last_event = f"integration stopped: {error}; restarting from the next valid inputs"
+            self._event(now, f"integration stopped: {error}; restarting from the next valid inputs")
         if self._stepper is not None:
             output = self._output(now, fresh)
             self.latest = output
@@ -459,7 +479,7 @@ class CompassPipeline:
             parts.append("inputs stale")
         reasons = [f"{k}: {v[1]}" for k, v in sorted(self._last_reject.items()) if now - v[0] <= 10 * NS]
         text = "waiting: " + ", ".join(parts)
-        if self._last_event:
+        if self._recent_event(now):
             text += f"; {self._last_event}"
         return text + (f"; rejected {'; '.join(reasons)}" if reasons else "")
 
@@ -568,7 +588,7 @@ class CompassPipeline:
         for source, (rx, reason) in sorted(self._last_reject.items()):
             if now - rx <= self.config.input_timeout_s * NS:
                 parts.append(f"rejected {source}: {reason}")
-        if self._last_event:
+        if self._recent_event(now):
             parts.append(self._last_event)
         return "; ".join(parts) if parts else self.state
 
