@@ -1,31 +1,41 @@
 """Robust acceleration of the ship from its velocity stream (PHYSICS.md §3).
 
 Raw differences of noisy GNSS velocity inject false accelerations, and the compass reacts to the
-acceleration directly through W (1.14). :class:`AccelerationEstimator` therefore fits a local
-least-squares polynomial to the velocity samples (v_E, v_N) of the last ``window_s`` seconds of
-*header stamps* (a Savitzky–Golay derivative for irregular sampling):
+acceleration directly through W (1.14). Worse, any causal derivative lags the velocity, and a
+compass fed the current velocity with a lagged acceleration sees an inconsistent motion: at the
+start of a turn (0.26 m/s² in the paper's circulation) a 2 s lag acts like a 0.5 m/s velocity kick
+and leaves a lasting ballistic error of ~7 arcmin at 60°. Hence:
 
-- ``order = 1`` (default): a straight line. Its slope is the mean acceleration over the window and
-  equals the derivative at the centroid of the sample times, i.e. a **lag of window/2** for uniform
-  sampling (2 s for the default 4 s window). It is exact for constant acceleration. A step in the
-  acceleration (start of a turn) is seen as a linear ramp over one window. Noise: for N uniform
-  samples of white velocity noise σ_v, σ_a = σ_v·sqrt(12 / (N·T²)) approximately (T = window).
-  Example: σ_v = 0.05 m/s at 10 Hz, T = 4 s: σ_a ≈ 0.007 m/s² (raw differences: 0.7 m/s²).
-- ``order = 2``: a parabola; the derivative is taken at the newest sample, which removes the lag
-  for any motion up to constant jerk, at about 4× the noise of ``order = 1``
-  (σ_a ≈ σ_v·sqrt(192 / (N·T²))).
+:class:`AccelerationEstimator` fits a local least-squares polynomial (``order`` 2 by default, or 1)
+to the velocity samples (v_E, v_N) of the last ``window_s`` seconds of *header stamps* (a
+Savitzky–Golay filter for irregular sampling), and the pipeline evaluates velocity **and**
+acceleration from the same fit at the **centre of the window**, i.e. with a fixed **delay of
+window/2** (2 s for the default 4 s window). The compass state and every output are computed
+for, and stamped with, that earlier instant, so velocity and acceleration stay consistent.
 
-The velocity returned is the fitted value at the newest stamp (smoothed, no lag for a linear
-velocity). Robustness:
+Filter figures (T = window, N samples in it, white velocity noise σ_v):
 
-- non-finite samples are refused (:meth:`add` returns ``"rejected"``);
+- centre derivative, order 1 or 2 (identical for a symmetric window): exact for constant jerk;
+  σ_a ≈ σ_v·sqrt(12/(N·T²)) — σ_v = 0.05 m/s at 10 Hz, T = 4 s: σ_a ≈ 0.007 m/s² (raw
+  differences: 0.7 m/s²). Gain of the derivative for a sinusoid: H = 3(sin x − x cos x)/x³ with
+  x = ωT/2, −3 dB at ω ≈ 3.6/T (0.9 rad/s for T = 4 s), far above the compass modes (15–84 min).
+- centre value: order 2 is exact for a quadratic velocity (σ_v,fit ≈ 1.5 σ_v/sqrt(N));
+  order 1 is biased by v''·T²/24 in a turn (3 mm/s for the paper's circulation).
+- a kink in velocity (a turn starting) is rounded over one window; the heading (course over
+  ground) is then off by up to ~0.2° for about T, with no lasting ballistic error.
+- Away from the window the polynomial is continued by its tangent line (used only when inputs
+  are late, at most ``input_timeout_s``).
+
+Robustness:
+
+- non-finite samples are refused (:meth:`AccelerationEstimator.add` returns ``"rejected"``);
 - a repeated stamp replaces the previous sample (``"duplicate"``); bursts with true stamps are
   harmless because the fit is in stamp time, not in arrival order;
 - a stamp older than the newest by at most ``jump_back_s`` is dropped (``"out_of_order"``); a larger
   backward jump (a looping bag, a reset sim clock) clears the window (``"reset"``);
 - samples older than ``window_s`` before the newest fall out, so a gap longer than the window
   restarts the fit. Until the window holds at least ``order + 2`` samples spanning at least a
-  quarter of the window, the estimate is not ``ready`` and its acceleration is zero (steady motion).
+  quarter of the window, the estimate is not ``ready``: constant velocity, zero acceleration.
 """
 
 from __future__ import annotations
@@ -43,29 +53,45 @@ NS = 1_000_000_000
 
 @dataclass(frozen=True)
 class VelocityEstimate:
-    """Smoothed velocity and acceleration at the newest stamp (ENU, SI).
+    """The fitted velocity polynomial (ENU, SI) around the newest stamp.
 
     Attributes:
-        stamp_ns: the newest sample's stamp [ns]. v_east, v_north: fitted velocity at that stamp
-        [m/s]. a_east, a_north: acceleration [m/s²] (zero when not ready). ready: the window is
-        filled well enough for a fit. samples: samples in the window. span_s: their time span [s].
+        stamp_ns: the newest sample's stamp [ns]. coef: polynomial coefficients in x = τ/scale_s
+        (τ seconds relative to the newest stamp), shape (order + 1, 2) for (v_E, v_N); a constant
+        (the newest sample) when not ready. scale_s: the samples' span [s]. ready: the window is
+        filled well enough for a fit. samples: samples in the window.
     """
 
     stamp_ns: int
-    v_east: float
-    v_north: float
-    a_east: float
-    a_north: float
+    coef: tuple[tuple[float, float], ...]
+    scale_s: float
     ready: bool
     samples: int
-    span_s: float
+
+    def at(self, tau: float) -> tuple[float, float, float, float]:
+        """(v_E, v_N, a_E, a_N) at τ seconds from the newest stamp [m/s, m/s²]. Outside the samples'
+        span the polynomial is continued by its tangent line at the nearest end."""
+        if not self.ready:
+            return self.coef[0][0], self.coef[0][1], 0.0, 0.0
+        x = tau / self.scale_s
+        x_end = min(max(x, -1.0), 0.0)
+        ve = vn = de = dn = 0.0
+        for k, (ce, cn) in enumerate(self.coef):
+            ve += ce * x_end**k
+            vn += cn * x_end**k
+            if k:
+                de += k * ce * x_end ** (k - 1)
+                dn += k * cn * x_end ** (k - 1)
+        ae, an = de / self.scale_s, dn / self.scale_s
+        beyond = (x - x_end) * self.scale_s  # seconds past the end of the span (0 inside it)
+        return ve + ae * beyond, vn + an * beyond, ae, an
 
 
 class AccelerationEstimator:
     """Local least-squares (Savitzky–Golay-like) velocity fit over a sliding window of stamps."""
 
     def __init__(
-        self, window_s: float = 4.0, order: int = 1, jump_back_s: float = 1.0, max_samples: int = 4096
+        self, window_s: float = 4.0, order: int = 2, jump_back_s: float = 1.0, max_samples: int = 4096
     ) -> None:
         self.window_s = check_range("accel_window_s", window_s, 0.0, 600.0, low_open=True, unit=" s")
         if order not in (1, 2):
@@ -126,16 +152,9 @@ class AccelerationEstimator:
         n = len(self._samples)
         span = (newest - self._samples[0][0]) / NS
         if n < self.order + 2 or span < 0.25 * self.window_s:
-            return VelocityEstimate(newest, ve_last, vn_last, 0.0, 0.0, False, n, span)
+            return VelocityEstimate(newest, ((ve_last, vn_last),), 1.0, False, n)
         data = np.array(self._samples, dtype=float)
-        tau = (data[:, 0] - newest) / NS  # ≤ 0, seconds before the newest sample
-        scale = max(span, 1e-9)
-        x = tau / scale  # in [-1, 0]: a well-conditioned design matrix
+        x = (data[:, 0] - newest) / NS / span  # in [-1, 0]: a well-conditioned design matrix
         design = np.vander(x, self.order + 1, increasing=True)  # columns 1, x, (x²)
         coef, *_ = np.linalg.lstsq(design, data[:, 1:3], rcond=None)
-        # The derivative at x = 0 (the newest stamp) is c1 for both orders; for a straight line it is the
-        # same everywhere, i.e. the derivative at the centroid of the stamps (lag window/2).
-        accel = coef[1] / scale
-        return VelocityEstimate(
-            newest, float(coef[0, 0]), float(coef[0, 1]), float(accel[0]), float(accel[1]), True, n, span
-        )
+        return VelocityEstimate(newest, tuple((float(a), float(b)) for a, b in coef), span, True, n)

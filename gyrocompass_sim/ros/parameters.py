@@ -96,7 +96,9 @@ SPECS: tuple[ParameterSpec, ...] = (
         0.0,
         10.0,
     ),
-    ParameterSpec("accel_window_s", 4.0, "window of the least-squares acceleration fit [s]", 0.2, 120.0),
+    ParameterSpec(
+        "accel_window_s", 4.0, "window of the velocity fit; outputs are delayed by half of it [s]", 0.2, 120.0
+    ),
     ParameterSpec(
         "accel_fit_order",
         1,
@@ -195,7 +197,7 @@ class PipelineConfig:
     odom_twist_frame: str = "body"
     heading_accuracy_deg: float = 0.25
     accel_window_s: float = 4.0
-    accel_fit_order: int = 1
+    accel_fit_order: int = 2
     cog_min_speed_mps: float = 0.5
 
     @classmethod

@@ -19,10 +19,10 @@ Policy, in short (SI and radians throughout):
 
 - The integration starts (from the ``start`` state of the core) at the first tick with a valid fix
   and velocity; before that only diagnostics are produced (state ``invalid``).
-- Each tick advances the state from the previous tick's time to ``now`` with the motion held at
-  the midpoint: latitude from the last fix propagated by φ' = v_N/R, velocity and acceleration from
-  :class:`~gyrocompass_sim.ros.accel.AccelerationEstimator` extrapolated linearly (at most
-  ``input_timeout_s``).
+- Each tick advances the state to the **state time** ``now − accel_window_s/2`` (the centre of the
+  velocity fit, see :mod:`~gyrocompass_sim.ros.accel`) with the motion held at the midpoint of the
+  step: latitude from the last fix propagated by φ' = v_N/R, velocity and acceleration from the
+  same fit. Every output is stamped with the state time it describes.
 - Inputs older than ``input_timeout_s`` (by receive time) are stale: the compass keeps integrating
   on the last valid latitude and velocity with zero acceleration (steady motion: holding a turn's
   acceleration with a frozen velocity would be inconsistent), the heading variance becomes
@@ -236,6 +236,7 @@ class CompassPipeline:
         self.params = self.config.compass_parameters()
         self.constants = ModelConstants.from_parameters(self.params)
         self.estimator = self._new_estimator()
+        self.delay_ns = int(round(self.config.accel_window_s / 2 * NS))
         self.latest: HeadingOutput | None = None
         self.state = STATE_INVALID
         self.message = "waiting for a valid fix and velocity"
@@ -278,6 +279,8 @@ class CompassPipeline:
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
             self.estimator = self._new_estimator()
             self._vel_ref = None
+            self.delay_ns = int(round(config.accel_window_s / 2 * NS))
+            self._t_state = None if self._stepper is None else self._t_state
 
     def _event(self, when: int | None, text: str) -> None:
         """Remember a notable event for the diagnostics message (shown for EVENT_HOLD_NS)."""
@@ -348,10 +351,12 @@ class CompassPipeline:
         )
 
     def _extrapolation_s(self, t: int, stamp: int, receive: int) -> float:
-        """Seconds from a sample to t: by stamp if stamps agree with the clock, else by receive time."""
+        """Seconds from a sample to t, by stamp if stamps agree with the clock (else by receive time),
+        limited to [−accel_window_s, input_timeout_s]: the fitted line is used inside its window
+        (e.g. at the midpoint of a step) and extrapolated at most to the timeout."""
         timeout = self.config.input_timeout_s
         ref = stamp if abs(receive - stamp) <= timeout * NS else receive
-        return min(max((t - ref) / NS, 0.0), timeout)
+        return min(max((t - ref) / NS, -self.config.accel_window_s), timeout)
 
     def _velocity(self) -> VelocityEstimate:
         """The live fit, or the last one held (zero acceleration) after the estimator was reset."""
@@ -360,21 +365,21 @@ class CompassPipeline:
             return est
         assert self._held is not None
         held = self._held
-        return VelocityEstimate(held.stamp_ns, held.v_east, held.v_north, 0.0, 0.0, False, 0, 0.0)
+        return VelocityEstimate(held.stamp_ns, (held.at(0.0)[:2],), 1.0, False, 0)
 
     def _motion(self, t: int, fresh: bool) -> tuple[MotionInput, VelocityEstimate]:
         est = self._velocity()
         assert self._fix is not None and self._fix_rx is not None
         if fresh and self._vel_ref is not None:
             tau = self._extrapolation_s(t, *self._vel_ref)
-            v_east, v_north = est.v_east + est.a_east * tau, est.v_north + est.a_north * tau
-            a_east, a_north = est.a_east, est.a_north
+            v_east, v_north, a_east, a_north = est.at(tau)
             tau_fix = self._extrapolation_s(t, self._fix.stamp_ns, self._fix_rx)
             latitude = self._fix.latitude + v_north * tau_fix / self.params.earth.radius
             limit = self.params.latitude_limit - 1e-9
             latitude = min(max(latitude, -limit), limit)
         else:
-            v_east, v_north, a_east, a_north = est.v_east, est.v_north, 0.0, 0.0
+            v_east, v_north = est.at(0.0)[:2]
+            a_east = a_north = 0.0
             latitude = self._fix.latitude
         return MotionInput(latitude, v_east, v_north, a_east, a_north), est
 
@@ -405,11 +410,12 @@ class CompassPipeline:
         if self._vel_rx is not None:
             self._vel_rx = now
         if self._t_state is not None:
-            self._t_state = now
+            self._t_state = now - self.delay_ns
         self._last_diag = None
         self._event(now, f"clock jumped back by {jump:.3f} s: estimator reset, integration continues")
 
     def _start(self, now: int) -> None:
+        """Start the integration at ``now`` (the state time) from the configured start."""
         motion, _ = self._motion(now, True)
         start = steady_start if self.config.start == "steady" else zero_start
         try:
@@ -439,25 +445,26 @@ class CompassPipeline:
             self._clock_jumped_back(now)
         fresh = self._fresh(now) and self._held is not None and self._fix is not None
         out: list[tuple[str, Any]] = []
+        state_time = now - self.delay_ns
         try:
             if self._stepper is None:
                 if fresh:
-                    self._start(now)
+                    self._start(state_time)
             else:
                 assert self._t_state is not None
-                dt = (now - self._t_state) / NS
+                dt = (state_time - self._t_state) / NS
                 if dt > 0.0:
-                    mid = self._t_state + (now - self._t_state) // 2
+                    mid = self._t_state + (state_time - self._t_state) // 2
                     motion, _ = self._motion(mid, fresh)
                     self._stepper.step(min(dt, MAX_TICK_S), motion)
                     self._integrated_s += min(dt, MAX_TICK_S)
-                    self._t_state = now
+                    self._t_state = state_time
         except (ParameterError, FloatingPointError, ValueError) as error:
             self._stepper = None
             self.latest = None
             self._event(now, f"integration stopped: {error}; restarting from the next valid inputs")
         if self._stepper is not None:
-            output = self._output(now, fresh)
+            output = self._output(state_time, now, fresh)
             self.latest = output
             out.extend(self._messages(output))
         else:
@@ -496,12 +503,13 @@ class CompassPipeline:
         """(heading_accuracy_deg · sec φ)² in rad²."""
         return (math.radians(self.config.heading_accuracy_deg) / math.cos(latitude)) ** 2
 
-    def _output(self, now: int, fresh: bool) -> HeadingOutput:
+    def _output(self, t: int, now: int, fresh: bool) -> HeadingOutput:
+        """The compass reading at state time t (inputs judged at clock time ``now``)."""
         assert self._stepper is not None
-        motion, est = self._motion(now, fresh)
+        motion, est = self._motion(t, fresh)
         alpha, beta, gamma, delta = self._stepper.state
         eq = equilibrium(motion, self.params)
-        psi, psi_rate = self._true_heading(now, motion, fresh)
+        psi, psi_rate = self._true_heading(t, motion, fresh)
         alpha_rate = rates(self._stepper.state, motion, self.constants)[0]
         indicated = (psi + alpha) % TWO_PI
         indicated_rate = psi_rate + alpha_rate
@@ -527,7 +535,7 @@ class CompassPipeline:
                 self.state = STATE_SETTLED
         self.message = self._state_message(now, fresh, est)
         return HeadingOutput(
-            stamp_ns=now,
+            stamp_ns=t,
             heading=heading,
             rate_of_turn=indicated_rate - correction_rate,
             true_heading=psi,
@@ -623,6 +631,7 @@ class CompassPipeline:
             "accel_samples": str(est.samples if est else 0),
             "accel_window_s": f"{self.config.accel_window_s:g}",
             "accel_fit_order": str(self.config.accel_fit_order),
+            "output_delay_s": f"{self.delay_ns / NS:g}",
             "estimator_resets": str(self.estimator.resets),
             "out_of_order_dropped": str(self._out_of_order),
             "clock_jumps_back": str(self._clock_jumps),

@@ -30,11 +30,12 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import NavSatFix, NavSatStatus
+from sensor_msgs.msg import NavSatFix
 
 from ..core import Circulation, SteadyCourse, course_change, speed_change
 from ..core.motion import SCENARIOS, Scenario
 from ..core.params import EarthConstants, ParameterError
+from .messages import fix_message, odom_message, vel_message
 from .pipeline import NS, ns_to_stamp
 
 # name, default, description, (low, high) or None
@@ -248,35 +249,24 @@ class ShipMotionNode(Node):
         ve, vn = v.v_east, v.v_north
         if noise > 0.0:
             ve, vn = ve + noise * self.rng.standard_normal(), vn + noise * self.rng.standard_normal()
-        stamp = ns_to_stamp(stamp_ns)
-        fix = NavSatFix()
-        fix.header.stamp, fix.header.frame_id = stamp, self.values["frame_id"]
-        fix.status.status, fix.status.service = NavSatStatus.STATUS_FIX, NavSatStatus.SERVICE_GPS
-        fix.latitude, fix.longitude = math.degrees(self.track.latitude), math.degrees(self.track.longitude)
-        fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
-        self.fix_pub.publish(fix)
-        vel = TwistStamped()
-        vel.header.stamp, vel.header.frame_id = stamp, self.values["frame_id"]
-        vel.twist.linear.x, vel.twist.linear.y = ve, vn
-        self.vel_pub.publish(vel)
-        self.odom_pub.publish(self._odometry(stamp, v, ve, vn))
-        self.samples += 1
-
-    def _odometry(self, stamp: Any, v: Any, ve: float, vn: float) -> Odometry:
-        """Odometry: ENU pose with yaw = π/2 − course, twist in the body frame (forward, left, up)."""
-        odom = Odometry()
-        odom.header.stamp, odom.header.frame_id = stamp, self.values["odom_frame_id"]
-        odom.child_frame_id = self.values["base_frame_id"]
-        odom.pose.pose.position.x, odom.pose.pose.position.y = self.track.east, self.track.north
-        yaw = math.pi / 2 - v.course
-        odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-        s, c = math.sin(v.course), math.cos(v.course)
-        odom.twist.twist.linear.x = ve * s + vn * c  # forward
-        odom.twist.twist.linear.y = -ve * c + vn * s  # left
+        frame = self.values["frame_id"]
+        self.fix_pub.publish(fix_message(stamp_ns, self.track.latitude, self.track.longitude, frame_id=frame))
+        self.vel_pub.publish(vel_message(stamp_ns, ve, vn, frame_id=frame))
         speed2 = v.v_east**2 + v.v_north**2
         course_rate = (v.v_north * v.a_east - v.v_east * v.a_north) / speed2 if speed2 > 0 else 0.0
-        odom.twist.twist.angular.z = -course_rate
-        return odom
+        odom = odom_message(
+            stamp_ns,
+            v.course,
+            ve,
+            vn,
+            course_rate,
+            self.track.east,
+            self.track.north,
+            self.values["odom_frame_id"],
+            self.values["base_frame_id"],
+        )
+        self.odom_pub.publish(odom)
+        self.samples += 1
 
 
 def main(args: list[str] | None = None) -> int:
