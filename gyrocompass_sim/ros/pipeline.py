@@ -35,7 +35,9 @@ Policy, in short (SI and radians throughout):
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -197,6 +199,50 @@ def parse_odom(msg: Odometry, receive_ns: int, twist_frame: str = "body") -> Vel
 # ----------------------------------------------------------------------------------------------
 # Policy
 # ----------------------------------------------------------------------------------------------
+class HeadingHistory:
+    """Recent (stamp, heading, rate) samples of the odom orientation, interpolated at a stamp."""
+
+    def __init__(self, keep_s: float) -> None:
+        self.keep_ns = int(keep_s * NS)
+        self._samples: deque[tuple[int, float, float]] = deque()
+
+    def clear(self) -> None:
+        """Forget all samples."""
+        self._samples.clear()
+
+    def add(self, stamp_ns: int, heading: float, rate: float) -> None:
+        """Append a sample; a stamp older than the newest clears the history first."""
+        if self._samples and stamp_ns <= self._samples[-1][0]:
+            if stamp_ns == self._samples[-1][0]:
+                self._samples.pop()
+            else:
+                self._samples.clear()
+        self._samples.append((int(stamp_ns), float(heading), float(rate)))
+        while self._samples[0][0] < stamp_ns - self.keep_ns:
+            self._samples.popleft()
+
+    @property
+    def newest_ns(self) -> int | None:
+        """Stamp of the newest sample [ns]."""
+        return self._samples[-1][0] if self._samples else None
+
+    def at(self, stamp_ns: int, extrapolate: bool) -> tuple[float, float] | None:
+        """Heading [rad] and rate [rad/s] at a stamp: interpolated inside, the nearest end outside
+        (continued at its rate beyond the newest when ``extrapolate``)."""
+        if not self._samples:
+            return None
+        newest = self._samples[-1]
+        if stamp_ns >= newest[0]:
+            rate = newest[2] if extrapolate else 0.0
+            return (newest[1] + rate * (stamp_ns - newest[0]) / NS) % TWO_PI, rate
+        if stamp_ns <= self._samples[0][0]:
+            return self._samples[0][1], self._samples[0][2]
+        i = bisect.bisect_left(self._samples, (stamp_ns, -math.inf, -math.inf))
+        (t0, h0, r0), (t1, h1, r1) = self._samples[i - 1], self._samples[i]
+        f = (stamp_ns - t0) / (t1 - t0)
+        return (h0 + f * wrap_angle(h1 - h0)) % TWO_PI, r0 + f * (r1 - r0)
+
+
 @dataclass(frozen=True)
 class HeadingOutput:
     """What the compass shows at ``stamp_ns`` (radians, headings clockwise from North in [0, 2π)).
@@ -251,7 +297,7 @@ class CompassPipeline:
         self._vel_ref: tuple[int, int] | None = None  # (stamp, receive) of the newest velocity sample
         self._vel_rx: int | None = None
         self._held: VelocityEstimate | None = None
-        self._odom_heading: VelSample | None = None
+        self._odom_heading = HeadingHistory(self.config.accel_window_s + self.config.input_timeout_s)
         self._cog: float | None = None
         self._rejected = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
         self._last_reject: dict[str, tuple[int, str]] = {}
@@ -280,7 +326,8 @@ class CompassPipeline:
             self.estimator = self._new_estimator()
             self._vel_ref = None
             self.delay_ns = int(round(config.accel_window_s / 2 * NS))
-            self._t_state = None if self._stepper is None else self._t_state
+        if (old.accel_window_s, old.input_timeout_s) != (config.accel_window_s, config.input_timeout_s):
+            self._odom_heading = HeadingHistory(config.accel_window_s + config.input_timeout_s)
 
     def _event(self, when: int | None, text: str) -> None:
         """Remember a notable event for the diagnostics message (shown for EVENT_HOLD_NS)."""
@@ -336,8 +383,8 @@ class CompassPipeline:
         self._vel_ref = (sample.stamp_ns, int(receive_ns))
         self._vel_rx = int(receive_ns)
         self._held = self.estimator.estimate()
-        if sample.heading is not None:
-            self._odom_heading = sample
+        if sample.heading is not None and sample.heading_rate is not None:
+            self._odom_heading.add(sample.stamp_ns, sample.heading, sample.heading_rate)
         return None
 
     # -- motion --------------------------------------------------------------------------------
@@ -385,11 +432,13 @@ class CompassPipeline:
 
     def _true_heading(self, t: int, motion: MotionInput, fresh: bool) -> tuple[float, float]:
         """The ship's true heading ψ [rad] and rate [rad/s]: odom orientation, or course over ground."""
-        if self.config.velocity_source == INPUT_ODOM and self._odom_heading is not None:
-            odom = self._odom_heading
-            rate = odom.heading_rate if fresh and odom.heading_rate is not None else 0.0
-            tau = self._extrapolation_s(t, odom.stamp_ns, self._vel_rx or odom.stamp_ns) if fresh else 0.0
-            return (odom.heading + rate * tau) % TWO_PI, rate
+        if self.config.velocity_source == INPUT_ODOM and self._odom_heading.newest_ns is not None:
+            assert self._vel_rx is not None
+            newest = self._odom_heading.newest_ns
+            target = newest + int(self._extrapolation_s(t, newest, self._vel_rx) * NS)
+            heading_rate = self._odom_heading.at(target, fresh)
+            assert heading_rate is not None
+            return heading_rate[0], heading_rate[1] if fresh else 0.0
         speed = math.hypot(motion.v_east, motion.v_north)
         if speed >= max(self.config.cog_min_speed_mps, 1e-6):
             self._cog = math.atan2(motion.v_east, motion.v_north) % TWO_PI

@@ -1,0 +1,612 @@
+"""CompassPipeline driven by real ROS message objects and clock values (no spinning, no DDS traffic).
+
+Every expectation comes from the physics core (simulate, steady_start, equilibrium, (6.9)) or from
+closed-form relations, never from recorded outputs of the pipeline itself.
+"""
+
+import math
+import os
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_LOCALHOST_ONLY"] = "1"
+os.environ["ROS_DOMAIN_ID"] = "20"
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+import numpy as np  # noqa: E402
+import pynmea2  # noqa: E402
+
+from gyrocompass_sim.core import (  # noqa: E402
+    Circulation,
+    MotionInput,
+    ParameterError,
+    SteadyCourse,
+    fixed_foundation,
+    resolve,
+    simulate,
+    steady_start,
+    velocity_deviation,
+    wrap_angle,
+)
+from gyrocompass_sim.ros import nmea  # noqa: E402
+from gyrocompass_sim.ros.accel import AccelerationEstimator  # noqa: E402
+from gyrocompass_sim.ros.messages import fix_message, odom_message, vel_message  # noqa: E402
+from gyrocompass_sim.ros.parameters import PipelineConfig, validate_parameter  # noqa: E402
+from gyrocompass_sim.ros.pipeline import (  # noqa: E402
+    TOPIC_DEVIATION,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_HEADING,
+    TOPIC_TRUE,
+    UNKNOWN_VARIANCE,
+    CompassPipeline,
+    heading_to_yaw,
+    imu_heading,
+    imu_message,
+    stamp_to_ns,
+)
+
+
+class THS(pynmea2.TalkerSentence):
+    """$--THS (NMEA 0183 v4): true heading and mode indicator; pynmea2 1.19 lacks it. Declaring the
+    fields registers it with pynmea2, which still frames the sentence and verifies the checksum."""
+
+    fields = (("Heading", "heading", float), ("Mode indicator", "mode_ind"))
+
+
+NS = 1_000_000_000
+T0 = 1_000 * NS
+LAT = math.radians(60.0)
+PARAMS = resolve("roitenberg1964", math.radians(60.0))
+R = PARAMS.earth.radius
+ARCMIN = math.radians(1.0 / 60.0)
+DELAY_S = 2.0  # accel_window_s / 2 with the default 4 s window
+
+
+def feed(pipe, t_ns, lat, ve, vn, receive_ns=None):
+    rx = t_ns if receive_ns is None else receive_ns
+    pipe.on_fix(fix_message(t_ns, lat), rx)
+    pipe.on_vel(vel_message(t_ns, ve, vn), rx)
+
+
+def topic(outputs, name):
+    return [m for t, m in outputs if t == name]
+
+
+def diag_values(array):
+    return {kv.key: kv.value for kv in array.status[0].values}
+
+
+def run_scenario(pipe, scenario, seconds, sample_hz=10, tick_hz=10, lat0=LAT, t0=T0, odom=False):
+    """Feed the scenario (latitude by φ' = v_N/R) and tick; returns all outputs."""
+    outputs = []
+    lat, k_s, t_prev = lat0, 0, 0.0
+    for k in range(int(round(seconds * tick_hz)) + 1):
+        t = k / tick_hz
+        while k_s / sample_hz <= t + 1e-9:
+            ts = k_s / sample_hz
+            v_prev, v = scenario.velocity(t_prev), scenario.velocity(ts)
+            lat += 0.5 * (v_prev.v_north + v.v_north) * (ts - t_prev) / R
+            t_prev = ts
+            tn = t0 + int(round(ts * NS))
+            pipe.on_fix(fix_message(tn, lat), tn)
+            if odom:
+                speed2 = v.v_east**2 + v.v_north**2
+                rate = (v.v_north * v.a_east - v.v_east * v.a_north) / speed2
+                pipe.on_odom(odom_message(tn, v.course, v.v_east, v.v_north, rate), tn)
+            else:
+                pipe.on_vel(vel_message(tn, v.v_east, v.v_north), tn)
+            k_s += 1
+        outputs.extend(pipe.tick(t0 + int(round(t * NS))))
+    return outputs
+
+
+def stamps_s(msgs, t_origin=T0):
+    return np.array([(stamp_to_ns(m.header.stamp) - t_origin) / NS for m in msgs])
+
+
+def sample(result, t):
+    """Index of time t [s] in a simulate() result sampled every 0.1 s."""
+    i = int(round(t * 10))
+    assert abs(result.t[i] - t) < 1e-6
+    return i
+
+
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("course_deg", [30.0, 270.0, 359.9, 0.05])
+@pytest.mark.parametrize("correction", ["auto", "off"])
+def test_steady_course_heading_alpha_star_yaw_and_covariance_match_core(course_deg, correction):
+    course, speed = math.radians(course_deg), 10.0
+    pipe = CompassPipeline(PipelineConfig(correction=correction))
+    outputs = run_scenario(pipe, SteadyCourse(speed, course), 20.0)
+    headings, devs, trues = (
+        topic(outputs, TOPIC_HEADING),
+        topic(outputs, TOPIC_DEVIATION),
+        topic(outputs, TOPIC_TRUE),
+    )
+    assert len(headings) == len(devs) == len(trues) == 201
+    # The pipeline's first state time is T0 - DELAY_S, its latitude extrapolated back along v_N.
+    lat_start = LAT - speed * math.cos(course) * DELAY_S / R
+    ref = simulate(PARAMS, SteadyCourse(speed, course), lat_start, 20.0, 0.1, start="steady")
+    ts = stamps_s(headings) + DELAY_S
+    np.testing.assert_allclose(stamps_s(devs), stamps_s(headings))
+    for msg, dev, true, t in zip(headings, devs, trues, ts, strict=True):
+        i = sample(ref, t)
+        expected = ref.heading_corrected[i] if correction == "auto" else ref.heading_indicated[i]
+        heading = imu_heading(msg)
+        assert 0.0 <= heading < 2 * math.pi
+        assert abs(wrap_angle(heading - expected)) < 1e-9
+        yaw = 2.0 * math.atan2(msg.orientation.z, msg.orientation.w)
+        assert abs(wrap_angle(yaw - (math.pi / 2 - expected))) < 1e-9
+        assert -math.pi < heading_to_yaw(heading) <= math.pi
+        assert dev.vector.x == pytest.approx(ref.alpha_star[i], abs=1e-12)
+        assert dev.vector.y == pytest.approx(ref.x[0, i], abs=1e-9)
+        assert dev.vector.z == pytest.approx(wrap_angle(expected - course), abs=1e-9)
+        assert abs(wrap_angle(imu_heading(true) - course)) < 1e-12
+        static = (math.radians(0.25) / math.cos(ref.latitude[i])) ** 2
+        assert msg.orientation_covariance[8] == pytest.approx(static, rel=1e-9)
+        assert msg.orientation_covariance[0] == msg.orientation_covariance[4] == UNKNOWN_VARIANCE
+        assert msg.linear_acceleration_covariance[0] == -1.0
+        assert abs(msg.angular_velocity.z) < 1e-6  # steady course: only the slow drift of α, α* (≪ U)
+    # α* is (3.3) of the actual motion: positive when steaming north (PHYSICS §6)
+    alpha_star = velocity_deviation(
+        MotionInput(ref.latitude[i], speed * math.sin(course), speed * math.cos(course)), PARAMS
+    )
+    assert devs[-1].vector.x == pytest.approx(alpha_star, abs=1e-10)
+    assert math.copysign(1.0, devs[-1].vector.x) == math.copysign(1.0, math.cos(course))
+
+
+def test_yaw_wraps_around_north_and_south():
+    for heading_deg in (
+        0.0,
+        1e-9,
+        0.01,
+        89.99,
+        90.0,
+        179.99,
+        180.0,
+        269.99,
+        270.0,
+        270.01,
+        359.99,
+        360.0 - 1e-9,
+    ):
+        heading = math.radians(heading_deg)
+        yaw = heading_to_yaw(heading)
+        assert -math.pi < yaw <= math.pi
+        assert math.cos(yaw) == pytest.approx(math.sin(heading), abs=1e-12)  # yaw = π/2 − ψ
+        assert math.sin(yaw) == pytest.approx(math.cos(heading), abs=1e-12)
+        back = imu_heading(imu_message(0, "f", heading, 0.0, 1e-4))
+        assert abs(wrap_angle(back - heading)) < 1e-12
+        assert 0.0 <= back < 2 * math.pi
+
+
+def test_heading_covariance_includes_random_torque_variance_of_6_9():
+    ff = fixed_foundation(LAT, PARAMS)
+    static = (math.radians(0.25) / math.cos(LAT)) ** 2
+    s_mz = 5.0 * static / ff.variance(60.0, 1.0, PARAMS)[0, 0]  # torque variance ~5x static at 60 s
+
+    def run(seed):
+        pipe = CompassPipeline(PipelineConfig(torque_psd=(0.0, 0.0, s_mz, 0.0), seed=seed))
+        return topic(run_scenario(pipe, SteadyCourse(10.0, math.pi / 2), 60.0), TOPIC_HEADING)
+
+    headings = run(7)
+    ts = stamps_s(headings)
+    elapsed = ts - ts[0]
+    for msg, t in zip(headings[10::50], elapsed[10::50], strict=True):
+        expected = static + ff.variance(t, s_mz, PARAMS)[0, 0]
+        assert msg.orientation_covariance[8] == pytest.approx(expected, rel=1e-9)
+    assert headings[-1].orientation_covariance[8] > 4 * static
+    # Deterministic for a seed, different for another.
+    again, other = run(7), run(8)
+    assert [imu_heading(m) for m in again] == [imu_heading(m) for m in headings]
+    assert max(abs(imu_heading(a) - imu_heading(b)) for a, b in zip(other, headings, strict=True)) > 1e-9
+
+
+def _compare_with_simulate(outputs, scenario, kink_times, duration):
+    ref = simulate(PARAMS, scenario, LAT, duration, 0.1, start="steady")
+    headings, devs = topic(outputs, TOPIC_HEADING), topic(outputs, TOPIC_DEVIATION)
+    ts = stamps_s(headings)
+    keep = ts >= 0.0
+    idx = np.rint(ts[keep] * 10).astype(int)
+    heading = np.array([imu_heading(m) for m in headings])[keep]
+    x1 = np.array([d.vector.y for d in devs])[keep]
+    alpha_star = np.array([d.vector.x for d in devs])[keep]
+    d_heading = np.array([wrap_angle(v) for v in heading - ref.heading_corrected[idx]])
+    d_x1 = x1 - ref.x[0, idx]
+    d_as = alpha_star - ref.alpha_star[idx]
+    away = np.all(np.abs(ts[keep][:, None] - np.asarray(kink_times)[None, :]) > 4.0, axis=1)
+    return ref, d_heading, d_x1, d_as, away
+
+
+def test_circulation_matches_offline_simulation():
+    """Paper's circulation (15 m/s, from 90°, 1°/s) at 60°, after 30 s steady, 10 Hz inputs, 2 Hz ticks.
+
+    Tolerance: the velocity fit (quadratic, 4 s, evaluated at its centre) is exact for a steady turn
+    up to O((wT)²) of the curvature, so away from the kink at the start of the turn the heading and
+    the ballistic deviation must agree to 0.2 arcmin (< 2 % of the 14' peak; measured ~0.03'). At the
+    kink the fit rounds the corner of the course for about one window: the heading may be off by up
+    to 0.3°, and x1 (which integrates the motion) by < 1.5' at any time.
+    """
+    scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=30.0)
+    pipe = CompassPipeline(PipelineConfig())
+    outputs = run_scenario(pipe, scenario, 600.0, tick_hz=2)
+    ref, d_heading, d_x1, d_as, away = _compare_with_simulate(outputs, scenario, [30.0], 600.0)
+    assert np.abs(ref.x[0]).max() > 10 * ARCMIN  # a non-trivial ballistic deviation to compare
+    assert away.sum() > 1000
+    assert np.abs(d_heading[away]).max() < 0.2 * ARCMIN
+    assert np.abs(d_x1[away]).max() < 0.2 * ARCMIN
+    assert np.abs(d_as[away]).max() < 0.01 * ARCMIN
+    assert np.abs(d_x1).max() < 1.5 * ARCMIN
+    assert np.abs(d_heading).max() < math.radians(0.3)
+
+
+def test_odom_source_gives_the_same_compass_as_vel():
+    scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=10.0)
+    by_vel = run_scenario(CompassPipeline(PipelineConfig()), scenario, 60.0, tick_hz=5)
+    by_odom = run_scenario(
+        CompassPipeline(PipelineConfig(velocity_source="odom")), scenario, 60.0, tick_hz=5, odom=True
+    )
+    hv, ho = topic(by_vel, TOPIC_HEADING), topic(by_odom, TOPIC_HEADING)
+    dv, do = topic(by_vel, TOPIC_DEVIATION), topic(by_odom, TOPIC_DEVIATION)
+    assert len(hv) == len(ho) == 301
+    for a, b, da, db in zip(hv, ho, dv, do, strict=True):
+        # the same velocity reaches the compass: the same α = α* + x1
+        assert da.vector.x + da.vector.y == pytest.approx(db.vector.x + db.vector.y, abs=1e-12)
+        # the true heading is the orientation (odom) or the fitted course over ground (vel); they differ
+        # only while the fit rounds the corner where the turn starts
+        t = stamp_to_ns(a.header.stamp) / NS - T0 / NS
+        if abs(t - 10.0) > 3.0:
+            assert abs(wrap_angle(imu_heading(a) - imu_heading(b))) < 1e-6
+    tv, to = topic(by_vel, TOPIC_TRUE), topic(by_odom, TOPIC_TRUE)
+    # odom true heading is the orientation; in a turn the odom yaw rate is exact, COG rate from the fit
+    assert to[-1].angular_velocity.z == pytest.approx(0.01745, rel=1e-9)
+    assert tv[-1].angular_velocity.z == pytest.approx(0.01745, rel=1e-3)  # O((wT)²) of a quadratic fit
+
+
+def test_manual_correction_uses_the_typed_speed_and_latitude():
+    speed, course = 10.0, math.radians(30.0)
+    cfg = PipelineConfig(correction="manual", manual_speed_mps=8.0, manual_latitude_deg=50.0)
+    outputs = run_scenario(CompassPipeline(cfg), SteadyCourse(speed, course), 5.0)
+    msg, dev = topic(outputs, TOPIC_HEADING)[-1], topic(outputs, TOPIC_DEVIATION)[-1]
+    alpha = dev.vector.x + dev.vector.y  # α = α* + x1
+    indicated = course + alpha
+    e0 = R * PARAMS.earth.rotation_rate * math.cos(math.radians(50.0))
+    manual = math.atan2(8.0 * math.cos(indicated), e0 + 8.0 * math.sin(indicated))
+    assert abs(wrap_angle(imu_heading(msg) - (indicated - manual))) < 1e-9
+    assert dev.vector.z == pytest.approx(alpha - manual, abs=1e-9)
+
+
+# ------------------------------------------------------------------------------------------------
+# Acceleration estimator
+def test_estimator_exact_for_linear_and_quadratic_velocity_and_lag_is_half_window():
+    for order in (1, 2):
+        est = AccelerationEstimator(4.0, order)
+        for k in range(101):
+            t = k * 0.1
+            est.add(T0 + int(round(t * NS)), 1.0 + 0.3 * t, -0.2 * t)
+        fit = est.estimate()
+        assert fit.ready
+        ve, vn, ae, an = fit.at(-2.0)
+        assert (ve, vn, ae, an) == pytest.approx((1.0 + 0.3 * 8.0, -0.2 * 8.0, 0.3, -0.2), abs=1e-9)
+    est = AccelerationEstimator(4.0, 2)
+    for k in range(101):
+        t = k * 0.1
+        est.add(T0 + int(round(t * NS)), 0.05 * t * t, 0.0)
+    assert est.estimate().at(-2.0)[::2] == pytest.approx((0.05 * 64, 0.1 * 8.0), abs=1e-9)
+
+
+def test_estimator_noise_is_far_below_raw_differences():
+    rng = np.random.default_rng(3)
+    est, errors = AccelerationEstimator(4.0, 2), []
+    for k in range(3000):
+        t = k * 0.1
+        est.add(T0 + int(round(t * NS)), 0.3 * t + 0.05 * rng.standard_normal(), 0.0)
+        if k > 50:
+            errors.append(est.estimate().at(-2.0)[2] - 0.3)
+    n = 41  # samples in a 4 s window at 10 Hz
+    predicted = 0.05 * math.sqrt(12.0 / (n * 16.0))  # σ_v·sqrt(12/(N T²))
+    assert np.std(errors) == pytest.approx(predicted, rel=0.2)
+    assert np.std(errors) < 0.05 * math.sqrt(2) / 0.1 / 50  # 50x better than raw differences
+
+
+def test_estimator_refuses_nan_drops_out_of_order_and_resets_on_jump_back():
+    est = AccelerationEstimator(4.0, 2)
+    for k in range(50):
+        assert est.add(T0 + k * NS // 10, 1.0, 0.0) == "ok"
+    assert est.add(T0 + 50 * NS // 10, float("nan"), 0.0) == "rejected"
+    assert est.add(T0 + 49 * NS // 10, 1.0, 0.0) == "duplicate"
+    assert est.add(T0 + 40 * NS // 10, 1.0, 0.0) == "out_of_order"
+    assert est.add(T0 - 100 * NS, 1.0, 0.0) == "reset"
+    assert est.resets == 1 and est.estimate().samples == 1 and not est.estimate().ready
+
+
+# ------------------------------------------------------------------------------------------------
+# Bad input
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ("vel", float("nan"), 0.0, "linear.x = nan"),
+        ("vel", 0.0, float("inf"), "linear.y = inf"),
+        ("fix", float("nan"), None, "latitude = nan"),
+        ("odom", float("nan"), None, "orientation.z = nan"),
+    ],
+)
+def test_non_finite_fields_are_rejected_and_never_used(bad):
+    source, a, b, reason = bad
+    odom = source == "odom"
+    cfg = PipelineConfig(velocity_source="odom" if odom else "vel")
+    clean, dirty = CompassPipeline(cfg), CompassPipeline(cfg)
+    course, speed = math.radians(30.0), 10.0
+    ve, vn = speed * math.sin(course), speed * math.cos(course)
+    history = {id(clean): [], id(dirty): []}
+    for pipe in (clean, dirty):
+        for k in range(101):
+            t = T0 + k * NS // 10
+            pipe.on_fix(fix_message(t, LAT), t)
+            if odom:
+                pipe.on_odom(odom_message(t, course, ve, vn), t)
+            else:
+                pipe.on_vel(vel_message(t, ve, vn), t)
+            if pipe is dirty and k >= 50:  # a bad message right after every good one
+                if source == "vel":
+                    pipe.on_vel(vel_message(t + 1, a, b), t)
+                elif source == "fix":
+                    msg = fix_message(t + 1, 0.0)
+                    msg.latitude = a
+                    pipe.on_fix(msg, t)
+                else:
+                    msg = odom_message(t + 1, course, ve, vn)
+                    msg.pose.pose.orientation.z = a
+                    pipe.on_odom(msg, t)
+            out = pipe.tick(t)
+            if pipe is dirty and k == 100:
+                diag = topic(out, TOPIC_DIAGNOSTICS)[0]
+            history[id(pipe)].append(pipe.latest.heading)
+    assert history[id(dirty)] == history[id(clean)]  # bad messages never used
+    assert dirty.state == "degraded"
+    array = diag
+    values = diag_values(array)
+    assert int(values[f"rejected_{source}"]) == 51
+    assert reason in array.status[0].message
+
+
+def test_fix_without_status_is_invalid_until_a_valid_fix():
+    pipe = CompassPipeline()
+    for k in range(30):
+        t = T0 + k * NS // 10
+        msg = fix_message(t, LAT, status=-1)
+        assert pipe.on_fix(msg, t) is not None
+        pipe.on_vel(vel_message(t, 10.0, 0.0), t)
+        out = pipe.tick(t)
+        assert topic(out, TOPIC_HEADING) == []
+        for array in topic(out, TOPIC_DIAGNOSTICS):
+            assert array.status[0].level == b"\x02"  # ERROR
+            assert diag_values(array)["state"] == "invalid"
+            assert "fix status = -1" in array.status[0].message
+            assert "no valid fix yet" in array.status[0].message
+    t = T0 + 30 * NS // 10
+    pipe.on_fix(fix_message(t, LAT), t)
+    pipe.on_vel(vel_message(t, 10.0, 0.0), t)
+    assert len(topic(pipe.tick(t), TOPIC_HEADING)) == 1
+
+
+def test_latitude_beyond_the_limit_is_rejected_and_the_last_valid_one_kept():
+    clean, dirty = CompassPipeline(), CompassPipeline()
+    for k in range(60):
+        t = T0 + k * NS // 10
+        for pipe in (clean, dirty):
+            feed(pipe, t, LAT, 10.0, 0.0)
+        if k >= 30:
+            reason = dirty.on_fix(fix_message(t + 1, math.radians(86.0)), t)
+            assert "85" in reason and "latitude" in reason
+        clean.tick(t)
+        dirty.tick(t)
+        assert dirty.latest.heading == clean.latest.heading
+        assert dirty.latest.latitude == clean.latest.latitude
+    assert dirty.state == "degraded"
+
+
+def test_stamps_jumping_back_reset_the_estimator_and_the_node_keeps_running():
+    pipe = CompassPipeline(PipelineConfig(input_timeout_s=5.0))
+    headings = []
+    for k in range(400):
+        t = T0 + k * NS // 10
+        stamp = t if k < 200 else t - 100 * NS  # a looping bag: stamps 100 s back, clock goes on
+        feed(pipe, stamp, LAT, 10.0, 0.0, receive_ns=t)
+        out = pipe.tick(t)
+        headings.extend(imu_heading(m) for m in topic(out, TOPIC_HEADING))
+        if k == 210:
+            values = diag_values(topic(out, TOPIC_DIAGNOSTICS)[0])
+            assert values["estimator_resets"] == "1"
+    assert len(headings) == 400
+    assert max(abs(wrap_angle(b - a)) for a, b in zip(headings, headings[1:], strict=False)) < 1e-6
+
+
+def test_clock_jumping_back_resets_and_integration_continues():
+    pipe = CompassPipeline()
+    steady = steady_start(MotionInput(LAT, 10.0, 0.0), PARAMS)
+    for k in range(100):
+        t = T0 + k * NS // 10
+        feed(pipe, t, LAT, 10.0, 0.0)
+        pipe.tick(t)
+    before = pipe.latest
+    back = T0 - 500 * NS
+    stamps, jumped = [], None
+    for k in range(60):
+        t = back + k * NS // 10
+        feed(pipe, t, LAT, 10.0, 0.0)
+        out = pipe.tick(t)
+        stamps.extend(stamp_to_ns(m.header.stamp) for m in topic(out, TOPIC_HEADING))
+        jumped = jumped or next(iter(topic(out, TOPIC_DIAGNOSTICS)), None)
+    values = diag_values(jumped)
+    assert values["clock_jumps_back"] == "1"
+    assert "clock jumped back" in jumped.status[0].message
+    assert len(stamps) == 60 and stamps[0] == back - int(DELAY_S * NS)
+    # v_N = 0: the steady start is exact, so α stays at its steady value through the jump.
+    assert before.alpha == pytest.approx(steady[0], abs=1e-12)
+    assert pipe.latest.alpha == pytest.approx(steady[0], abs=1e-12)
+
+
+def _deliver(scenario, seconds, burst_every, copies):
+    """Samples at 10 Hz (fixed latitude), delivered every ``burst_every`` ticks, each ``copies`` times;
+    returns (stamp [s], heading, x1) of every output."""
+    pipe, rows, pending = CompassPipeline(), [], []
+    for k in range(int(seconds * 10) + 1):
+        tn = T0 + k * NS // 10
+        pending.append((tn, scenario.velocity(k / 10)))
+        if k % burst_every == 0:
+            for ts, v in pending:
+                for _ in range(copies):
+                    feed(pipe, ts, LAT, v.v_east, v.v_north, receive_ns=tn)
+            pending = []
+        pipe.tick(tn)
+        out = pipe.latest
+        rows.append(((out.stamp_ns - T0) / NS, out.heading, out.x1))
+    return np.array(rows)
+
+
+def test_duplicates_and_bursts_are_harmless():
+    """Every message twice: identical compass. Inputs in 1 s bursts (true stamps, receive times up to
+    0.9 s late): the state time lies 2 s behind, inside the data, so only the position of the fit
+    window differs. That matters only around the kink where the turn starts (the fit rounds the
+    corner differently: heading ≤ 0.2° there, x1 < 1'); elsewhere the compass agrees to 0.05 arcmin
+    (measured 0.016')."""
+    scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=5.0)
+    regular = _deliver(scenario, 60.0, 1, 1)
+    doubled = _deliver(scenario, 60.0, 1, 2)
+    bursts = _deliver(scenario, 60.0, 10, 1)
+    assert len(regular) == len(doubled) == len(bursts) == 601
+    np.testing.assert_array_equal(doubled, regular)
+    np.testing.assert_array_equal(bursts[:, 0], regular[:, 0])
+    away = np.abs(regular[:, 0] - 5.0) > 4.0
+    d_heading = np.array([wrap_angle(v) for v in bursts[:, 1] - regular[:, 1]])
+    d_x1 = bursts[:, 2] - regular[:, 2]
+    assert np.abs(d_heading[away]).max() < 0.05 * ARCMIN
+    assert np.abs(d_x1[away]).max() < 0.05 * ARCMIN
+    assert np.abs(d_heading).max() < math.radians(0.2)
+    assert np.abs(d_x1).max() < 1.0 * ARCMIN
+
+
+def test_gap_longer_than_the_window_refills_the_estimator_and_recovers():
+    scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=5.0)
+    cfg = PipelineConfig(input_timeout_s=10.0)
+    clean, gappy = CompassPipeline(cfg), CompassPipeline(cfg)
+    states, n_out = [], 0
+    for k in range(1201):
+        t = k / 10
+        tn = T0 + int(round(t * NS))
+        v = scenario.velocity(t)
+        feed(clean, tn, LAT, v.v_east, v.v_north)
+        if not 40.0 <= t < 46.0:  # a 6 s gap (window 4 s, timeout 10 s)
+            feed(gappy, tn, LAT, v.v_east, v.v_north)
+        clean.tick(tn)
+        out = gappy.tick(tn)
+        n_out += len(topic(out, TOPIC_HEADING))
+        states.append(gappy.state)
+    assert n_out == 1201  # an output at every tick through the gap
+    assert "degraded" in states[460:470]  # refilling the window after the gap
+    assert states[-1] in ("settled", "settling")
+    # The gap was bridged on the tangent line of the fit: the lasting error is well below 1°.
+    assert abs(wrap_angle(gappy.latest.heading - clean.latest.heading)) < math.radians(1.0)
+    assert abs(gappy.latest.x1 - clean.latest.x1) < math.radians(1.0)
+
+
+def test_stale_inputs_keep_integrating_on_the_last_valid_motion_and_flag_it():
+    course, speed = math.radians(30.0), 10.0
+    ve, vn = speed * math.sin(course), speed * math.cos(course)
+    pipe = CompassPipeline(PipelineConfig(input_timeout_s=2.0))
+    for k in range(201):
+        t = T0 + k * NS // 10
+        feed(pipe, t, LAT, ve, vn)
+        pipe.tick(t)
+    fresh = pipe.latest
+    assert fresh.valid and fresh.variance < 1e-3
+    assert [s.split("*")[0] for s in nmea.heading_sentences(fresh.heading, fresh.rate_of_turn, True)][1] == (
+        f"$HETHS,{math.degrees(fresh.heading):.2f},S"
+    )
+    stale_outputs = []
+    for k in range(201, 401):  # inputs stop at 20 s; 20 s more of ticks
+        t = T0 + k * NS // 10
+        stale_outputs.append(pipe.tick(t))
+    last = pipe.latest
+    assert not last.valid and pipe.state == "inputs stale"
+    headings = [m for out in stale_outputs for m in topic(out, TOPIC_HEADING)]
+    assert len(headings) == 200
+    assert stamp_to_ns(headings[-1].header.stamp) == T0 + 40 * NS - int(DELAY_S * NS)
+    assert headings[-1].orientation_covariance[8] == UNKNOWN_VARIANCE
+    # The held motion is the last valid one (not zero speed): α* of (3.3) at the last fix and velocity.
+    assert last.alpha_star == pytest.approx(velocity_deviation(MotionInput(LAT, ve, vn), PARAMS), abs=1e-9)
+    assert last.alpha == pytest.approx(fresh.alpha, abs=1e-6)  # the steady state is kept
+    # auto correction falls back to the indicated heading ψ + α
+    assert last.heading == pytest.approx((course + last.alpha) % (2 * math.pi), abs=1e-12)
+    diag = [a for out in stale_outputs for a in topic(out, TOPIC_DIAGNOSTICS)][-1]
+    assert diag.status[0].level == b"\x03"  # STALE
+    assert diag_values(diag)["correction_active"].startswith("off (auto fallback")
+    assert "inputs older than 2 s" in diag.status[0].message
+    sentences = [
+        pynmea2.parse(s.strip(), check=True) for s in nmea.heading_sentences(last.heading, 0.0, False)
+    ]
+    assert [s.sentence_type for s in sentences] == ["THS", "ROT"]  # no HDT while invalid
+    assert sentences[0].mode_ind == "V" and sentences[1].status == "V"
+    # inputs come back: valid again
+    for k in range(401, 421):
+        t = T0 + k * NS // 10
+        feed(pipe, t, LAT, ve, vn)
+        pipe.tick(t)
+    assert pipe.latest.valid and pipe.latest.variance < 1e-3
+
+
+# ------------------------------------------------------------------------------------------------
+def test_parameters_are_rejected_with_name_value_and_range():
+    cases = [
+        ("rate_hz", 500.0, ["rate_hz", "500", "[0.1, 200]"]),
+        ("rate_hz", float("nan"), ["rate_hz", "nan"]),
+        ("max_step_s", 0.0, ["max_step_s", "0", "[0.001, 10]"]),
+        ("correction", "bogus", ["correction", "bogus", "{auto, manual, off}"]),
+        ("start", "warm", ["start", "warm", "{steady, zero}"]),
+        ("nmea_rate_hz", 7, ["nmea_rate_hz", "7", "{1, 5, 10, 50}"]),
+        ("torque_psd", [0.0, 0.0, -1.0, 0.0], ["torque_psd[2]", "-1.0", "[0, 1]"]),
+        ("torque_psd", [0.0, 0.0], ["torque_psd", "4 entries"]),
+        ("nmea_udp", "localhost", ["nmea_udp", "localhost", "host:port"]),
+        ("nmea_udp", "127.0.0.1:70000", ["nmea_udp", "70000", "[1, 65535]"]),
+        ("compass", "no_such_compass", ["compass", "no_such_compass"]),
+        ("seed", 1.5, ["seed", "1.5"]),
+        ("publish_true_heading", 1, ["publish_true_heading", "1"]),
+    ]
+    for name, value, words in cases:
+        with pytest.raises(ParameterError) as info:
+            validate_parameter(name, value)
+        for word in words:
+            assert word in str(info.value), (name, value, str(info.value))
+    assert validate_parameter("rate_hz", 100) == 100.0  # an integer from a parameter file is fine
+    assert validate_parameter("nmea_rate_hz", 50) == 50
+    with pytest.raises(ParameterError, match="not a parameter"):
+        PipelineConfig.from_mapping({"rate": 10.0})
+    with pytest.raises(ParameterError):
+        CompassPipeline(PipelineConfig(compass="space", design_latitude_deg=60.0)).configure(
+            PipelineConfig(compass="no_such")
+        )
+
+
+def test_nmea_sentences_decode_with_verified_checksums():
+    def xor(body):
+        value = 0
+        for ch in body:
+            value ^= ord(ch)
+        return value
+
+    sentences = nmea.heading_sentences(math.radians(359.996), math.radians(-0.5), True)
+    assert all(s.endswith("\r\n") for s in sentences)
+    parsed = [pynmea2.parse(s.strip(), check=True) for s in sentences]
+    for text in sentences:
+        body, checksum = text.strip()[1:].split("*")
+        assert int(checksum, 16) == xor(body)
+    hdt, ths, rot = parsed
+    assert (hdt.sentence_type, hdt.talker) == ("HDT", "HE")
+    assert float(hdt.heading) == 0.0  # 359.996° rounds to 0.00, never 360.00
+    assert ths.mode_ind == "S" and float(ths.heading) == 0.0
+    assert float(rot.rate_of_turn) == pytest.approx(-30.0) and rot.status == "A"  # −0.5 °/s = −30 °/min
+    with pytest.raises(pynmea2.ChecksumError):
+        pynmea2.parse(sentences[0].strip()[:-2] + "00", check=True)
