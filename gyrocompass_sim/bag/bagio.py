@@ -206,6 +206,7 @@ class BagWriter:
         self._counts: dict[str, int] = {}
         self._chunk_started = 0.0  # monotonic time of the first message of the pending chunk
         self._chunks_seen = 0
+        self._unflushed = 0
         self._closed = False
 
     @property
@@ -217,6 +218,11 @@ class BagWriter:
     def message_count(self) -> int:
         """Messages written so far (all topics)."""
         return sum(self._counts.values())
+
+    @property
+    def unflushed(self) -> int:
+        """Messages written to the pending chunk but not yet to disk (lost on a SIGKILL now)."""
+        return self._unflushed
 
     @property
     def counts(self) -> dict[str, int]:
@@ -323,6 +329,7 @@ class BagWriter:
             self._chunk_started = time.monotonic()
         writer.write(connection, int(timestamp_ns), data)
         self._counts[topic] += 1
+        self._unflushed += 1
         storage = self._storage
         if (
             storage.chunk.bio.tell() >= self.chunk_size
@@ -372,6 +379,8 @@ class BagWriter:
         assert self._storage is not None
         self._storage.bio.flush()
         self._chunks_seen = len(self._storage.chunks)
+        if not self._storage.chunk.msgs:
+            self._unflushed = 0
 
     def _require_open(self) -> Writer:
         if self._writer is None:
@@ -414,9 +423,10 @@ class BagReader:
             reader.open()
         except (AnyReaderError, OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as error:
             if has_metadata:
-                raise BagCorruptError(
-                    f"{self.path}: corrupt bag (truncated or damaged .mcap file?): {_one_line(error)}"
-                ) from None
+                detail = _one_line(error)
+                if "magic" in detail or "runcated" in detail:
+                    detail = f"truncated or damaged .mcap file ({detail})"
+                raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
             mcap = source if source.is_file() else _single_mcap(source)
             self._recovered = _recover_mcap(mcap, self.path)
             self.info = self._recovered_info()
