@@ -61,7 +61,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         metavar="S",
-        help="wait up to S seconds until every topic has a subscriber",
+        help="wait up to S seconds until every topic (and /clock with --clock) has a subscriber",
     )
     ply.set_defaults(func=run_play)
 

@@ -91,7 +91,8 @@ def play(
     """Publish the messages of bag ``path`` (only ``topics`` if given) at ``rate`` times their recorded pace.
 
     ``clock``: publish /clock at ``clock_hz`` Hz (wall). ``delay``: wait this long (s) before the first
-    message. ``wait_for_subscribers``: wait up to this long (s) until every topic has a subscriber.
+    message. ``wait_for_subscribers``: wait up to this long (s) until every topic (and /clock) has a
+    subscriber.
     Stops early on SIGINT/SIGTERM. Must run in the main thread; initialises its own rclpy context.
     """
     if not rate > 0:
@@ -150,21 +151,24 @@ class _Playback:
             self.clock_pub = node.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.next_clock = 0.0
         self.next_report = 0.0
+        self.last_clock = 0
 
     def publish_clock(self, bag_ns: int) -> None:
+        """Publish /clock = ``bag_ns`` (ns), never less than the time published before."""
         if self.clock_pub is None:
             return
+        self.last_clock = max(self.last_clock, int(bag_ns))
         msg = self.clock_cls()
-        msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
+        msg.clock.sec, msg.clock.nanosec = divmod(self.last_clock, 1_000_000_000)
         self.clock_pub.publish(msg)
         self.stats.clock_messages += 1
 
-    def idle_until(self, wall: float, bag_ns_at: Callable[[float], int]) -> None:
-        """Sleep until monotonic time ``wall``, publishing /clock and progress meanwhile."""
+    def idle_until(self, wall: float, bag_ns_at: Callable[[float], int], cap_ns: int) -> None:
+        """Sleep until monotonic time ``wall``, publishing /clock (at most ``cap_ns``) and progress."""
         while not self.stop.reason:
             now = time.monotonic()
             if self.clock_pub is not None and now >= self.next_clock:
-                self.publish_clock(bag_ns_at(now))
+                self.publish_clock(min(bag_ns_at(now), cap_ns))
                 self.next_clock = now + self.clock_period
             if self.progress is not None and now >= self.next_report:
                 self.progress(self.stats, self.reader.info)
@@ -185,11 +189,12 @@ class _Playback:
         if wait_for_subscribers > 0:
             deadline = begin + wait_for_subscribers
             while not self.stop.reason and time.monotonic() < deadline:
-                if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
+                waited = [*self.publishers.values(), *([self.clock_pub] if self.clock_pub else [])]
+                if all(p.get_subscription_count() > 0 for p in waited):
                     break
-                self.idle_until(min(deadline, time.monotonic() + 0.02), lambda _: start_ns)
+                self.idle_until(min(deadline, time.monotonic() + 0.02), lambda _: start_ns, start_ns)
         if delay > 0:
-            self.idle_until(time.monotonic() + delay, lambda _: start_ns)
+            self.idle_until(time.monotonic() + delay, lambda _: start_ns, start_ns)
         wall0 = time.monotonic()
 
         def bag_ns_at(now: float) -> int:
@@ -204,7 +209,7 @@ class _Playback:
                 start_ns = first
             deserialize(message)  # raises BagCorruptError on data that do not fit the type
             target = wall0 + (message.timestamp_ns - start_ns) * 1e-9 / self.rate
-            self.idle_until(target, bag_ns_at)
+            self.idle_until(target, bag_ns_at, message.timestamp_ns)
             if self.stop.reason:
                 break
             self.publish_clock(message.timestamp_ns)
