@@ -35,7 +35,7 @@ from gyrocompass_sim.ros.pipeline import UNKNOWN_VARIANCE, imu_heading, ns_to_st
 NS = 1_000_000_000
 LAT = math.radians(60.0)
 PARAMS = resolve("roitenberg1964", math.radians(60.0))
-DELAY_NS = 2 * NS  # half the default 4 s fit window
+DELAY_NS = 2_500_000_000  # accel_window_s / 2 + input_latency_s (defaults 4 s, 0.5 s)
 
 
 @pytest.fixture(scope="module")

@@ -131,7 +131,7 @@ def test_process_with_parameter_file_drives_and_sends_nmea(context, tmp_path):
         wait_for(executor, lambda: len(got["heading"]) >= 60, timeout=30.0, on_spin=pump)
         headings = got["heading"][-30:]
         # Independent expectation: the steady state of the (constant) motion, latitude at the state time
-        lat = LAT - vn * 2.0 / PARAMS.earth.radius
+        lat = LAT - vn * 2.5 / PARAMS.earth.radius  # the state time lags the clock by 2.5 s
         motion = MotionInput(lat, ve, vn)
         alpha, alpha_star = steady_start(motion, PARAMS)[0], velocity_deviation(motion, PARAMS)
         expected = course + alpha - alpha_star

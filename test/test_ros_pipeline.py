@@ -61,7 +61,7 @@ LAT = math.radians(60.0)
 PARAMS = resolve("roitenberg1964", math.radians(60.0))
 R = PARAMS.earth.radius
 ARCMIN = math.radians(1.0 / 60.0)
-DELAY_S = 2.0  # accel_window_s / 2 with the default 4 s window
+DELAY_S = 2.5  # accel_window_s / 2 + input_latency_s with the defaults (4 s, 0.5 s)
 
 
 def feed(pipe, t_ns, lat, ve, vn, receive_ns=None):
@@ -114,7 +114,7 @@ def sample(result, t):
 
 
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("course_deg", [30.0, 270.0, 359.9, 0.05])
+@pytest.mark.parametrize("course_deg", [30.0, 270.0, 359.9, 0.1])
 @pytest.mark.parametrize("correction", ["auto", "off"])
 def test_steady_course_heading_alpha_star_yaw_and_covariance_match_core(course_deg, correction):
     course, speed = math.radians(course_deg), 10.0
@@ -280,21 +280,23 @@ def test_manual_correction_uses_the_typed_speed_and_latitude():
 
 # ------------------------------------------------------------------------------------------------
 # Acceleration estimator
-def test_estimator_exact_for_linear_and_quadratic_velocity_and_lag_is_half_window():
+def test_estimator_exact_for_linear_and_quadratic_velocity_centred_and_beyond():
     for order in (1, 2):
         est = AccelerationEstimator(4.0, order)
         for k in range(101):
             t = k * 0.1
             est.add(T0 + int(round(t * NS)), 1.0 + 0.3 * t, -0.2 * t)
-        fit = est.estimate()
-        assert fit.ready
-        ve, vn, ae, an = fit.at(-2.0)
-        assert (ve, vn, ae, an) == pytest.approx((1.0 + 0.3 * 8.0, -0.2 * 8.0, 0.3, -0.2), abs=1e-9)
+        for t in (8.0, 10.0, 11.5):  # centred, at the newest sample, 1.5 s beyond it (tangent line)
+            fit = est.estimate_at(T0 + int(t * NS))
+            assert fit.ready and fit.centred == (t <= 10.0)
+            expected = (1.0 + 0.3 * t, -0.2 * t, 0.3, -0.2)
+            assert (fit.v_east, fit.v_north, fit.a_east, fit.a_north) == pytest.approx(expected, abs=1e-9)
     est = AccelerationEstimator(4.0, 2)
     for k in range(101):
         t = k * 0.1
         est.add(T0 + int(round(t * NS)), 0.05 * t * t, 0.0)
-    assert est.estimate().at(-2.0)[::2] == pytest.approx((0.05 * 64, 0.1 * 8.0), abs=1e-9)
+    fit = est.estimate_at(T0 + 8 * NS)
+    assert (fit.v_east, fit.a_east) == pytest.approx((0.05 * 64, 0.1 * 8.0), abs=1e-9)
 
 
 def test_estimator_noise_is_far_below_raw_differences():
@@ -304,9 +306,9 @@ def test_estimator_noise_is_far_below_raw_differences():
         t = k * 0.1
         est.add(T0 + int(round(t * NS)), 0.3 * t + 0.05 * rng.standard_normal(), 0.0)
         if k > 50:
-            errors.append(est.estimate().at(-2.0)[2] - 0.3)
+            errors.append(est.estimate_at(T0 + int(round((t - 2.0) * NS))).a_east - 0.3)  # centred
     n = 41  # samples in a 4 s window at 10 Hz
-    predicted = 0.05 * math.sqrt(12.0 / (n * 16.0))  # σ_v·sqrt(12/(N T²))
+    predicted = 0.05 * math.sqrt(12.0 / (n * 16.0))  # σ_v·sqrt(12/(N T²)) for the centred slope
     assert np.std(errors) == pytest.approx(predicted, rel=0.2)
     assert np.std(errors) < 0.05 * math.sqrt(2) / 0.1 / 50  # 50x better than raw differences
 
@@ -319,7 +321,8 @@ def test_estimator_refuses_nan_drops_out_of_order_and_resets_on_jump_back():
     assert est.add(T0 + 49 * NS // 10, 1.0, 0.0) == "duplicate"
     assert est.add(T0 + 40 * NS // 10, 1.0, 0.0) == "out_of_order"
     assert est.add(T0 - 100 * NS, 1.0, 0.0) == "reset"
-    assert est.resets == 1 and est.estimate().samples == 1 and not est.estimate().ready
+    fit = est.estimate_at(T0 - 100 * NS)
+    assert est.resets == 1 and fit.samples == 1 and not fit.ready and fit.a_east == 0.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -449,10 +452,10 @@ def test_clock_jumping_back_resets_and_integration_continues():
     assert pipe.latest.alpha == pytest.approx(steady[0], abs=1e-12)
 
 
-def _deliver(scenario, seconds, burst_every, copies):
+def _deliver(scenario, seconds, burst_every, copies, latency_s):
     """Samples at 10 Hz (fixed latitude), delivered every ``burst_every`` ticks, each ``copies`` times;
     returns (stamp [s], heading, x1) of every output."""
-    pipe, rows, pending = CompassPipeline(), [], []
+    pipe, rows, pending = CompassPipeline(PipelineConfig(input_latency_s=latency_s)), [], []
     for k in range(int(seconds * 10) + 1):
         tn = T0 + k * NS // 10
         pending.append((tn, scenario.velocity(k / 10)))
@@ -468,17 +471,20 @@ def _deliver(scenario, seconds, burst_every, copies):
 
 
 def test_duplicates_and_bursts_are_harmless():
-    """Every message twice: identical compass. Inputs in 1 s bursts (true stamps, receive times up to
-    0.9 s late): the state time lies 2 s behind, inside the data, so only the position of the fit
-    window differs. That matters only around the kink where the turn starts (the fit rounds the
-    corner differently: heading ≤ 0.2° there, x1 < 1'); elsewhere the compass agrees to 0.05 arcmin
-    (measured 0.016')."""
+    """The centred fit depends only on stamps and values. Every message twice: identical compass.
+    Inputs in 1 s bursts (true stamps, delivered up to 0.9 s late) with input_latency_s = 1 s: every
+    sample a window needs has arrived when it is evaluated, so the compass is the same too, up to the
+    latitude, which is propagated from whichever fix is newest (here a fixed latitude while v_N ≠ 0,
+    so it differs by v_N·Δτ/R ~ 1e-7 rad; effect ≤ 1e-6 rad). With
+    the default allowance (0.5 s) the last samples of some windows are missing: the fit rounds the
+    corner where the turn starts differently (heading ≤ 0.2° there, x1 < 1'), elsewhere the compass
+    agrees to 0.05 arcmin."""
     scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=5.0)
-    regular = _deliver(scenario, 60.0, 1, 1)
-    doubled = _deliver(scenario, 60.0, 1, 2)
-    bursts = _deliver(scenario, 60.0, 10, 1)
-    assert len(regular) == len(doubled) == len(bursts) == 601
-    np.testing.assert_array_equal(doubled, regular)
+    regular = _deliver(scenario, 60.0, 1, 1, 1.0)
+    assert len(regular) == 601
+    np.testing.assert_array_equal(_deliver(scenario, 60.0, 1, 2, 1.0), regular)
+    np.testing.assert_allclose(_deliver(scenario, 60.0, 10, 1, 1.0), regular, rtol=0, atol=1e-6)
+    regular, bursts = _deliver(scenario, 60.0, 1, 1, 0.5), _deliver(scenario, 60.0, 10, 1, 0.5)
     np.testing.assert_array_equal(bursts[:, 0], regular[:, 0])
     away = np.abs(regular[:, 0] - 5.0) > 4.0
     d_heading = np.array([wrap_angle(v) for v in bursts[:, 1] - regular[:, 1]])

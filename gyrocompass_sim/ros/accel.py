@@ -8,10 +8,12 @@ and leaves a lasting ballistic error of ~7 arcmin at 60°. Hence:
 
 :class:`AccelerationEstimator` fits a local least-squares polynomial (``order`` 2 by default, or 1)
 to the velocity samples (v_E, v_N) of the last ``window_s`` seconds of *header stamps* (a
-Savitzky–Golay filter for irregular sampling), and the pipeline evaluates velocity **and**
-acceleration from the same fit at the **centre of the window**, i.e. with a fixed **delay of
-window/2** (2 s for the default 4 s window). The compass state and every output are computed
-for, and stamped with, that earlier instant, so velocity and acceleration stay consistent.
+Savitzky–Golay filter for irregular sampling) **centred on the stamp where it is evaluated**, and
+velocity **and** acceleration come from the same fit. The pipeline evaluates it half a window
+back, i.e. with a fixed **delay of window/2** (2 s for the default 4 s window): the compass state
+and every output are computed for, and stamped with, that earlier instant, so velocity and
+acceleration stay consistent, and the result depends only on the samples' stamps and values, not
+on when they were delivered (bursts, duplicates and latency below the delay change nothing).
 
 Filter figures (T = window, N samples in it, white velocity noise σ_v):
 
@@ -23,8 +25,6 @@ Filter figures (T = window, N samples in it, white velocity noise σ_v):
   order 1 is biased by v''·T²/24 in a turn (3 mm/s for the paper's circulation).
 - a kink in velocity (a turn starting) is rounded over one window; the heading (course over
   ground) is then off by up to ~0.2° for about T, with no lasting ballistic error.
-- Away from the window the polynomial is continued by its tangent line (used only when inputs
-  are late, at most ``input_timeout_s``).
 
 Robustness:
 
@@ -33,9 +33,11 @@ Robustness:
   harmless because the fit is in stamp time, not in arrival order;
 - a stamp older than the newest by at most ``jump_back_s`` is dropped (``"out_of_order"``); a larger
   backward jump (a looping bag, a reset sim clock) clears the window (``"reset"``);
-- samples older than ``window_s`` before the newest fall out, so a gap longer than the window
-  restarts the fit. Until the window holds at least ``order + 2`` samples spanning at least a
-  quarter of the window, the estimate is not ``ready``: constant velocity, zero acceleration.
+- samples older than two windows before the newest fall out. A window holding fewer than
+  ``order + 2`` samples or spanning less than a quarter of the window (start, after a gap or a
+  reset) is not ``ready``: the nearest sample's velocity with zero acceleration.
+- beyond the newest sample (inputs late or missing) the fit over the last window is continued
+  along its tangent line (the pipeline does so for at most ``input_timeout_s``).
 """
 
 from __future__ import annotations
@@ -53,45 +55,30 @@ NS = 1_000_000_000
 
 @dataclass(frozen=True)
 class VelocityEstimate:
-    """The fitted velocity polynomial (ENU, SI) around the newest stamp.
+    """Velocity and acceleration (ENU, SI) estimated at one stamp.
 
     Attributes:
-        stamp_ns: the newest sample's stamp [ns]. coef: polynomial coefficients in x = τ/scale_s
-        (τ seconds relative to the newest stamp), shape (order + 1, 2) for (v_E, v_N); a constant
-        (the newest sample) when not ready. scale_s: the samples' span [s]. ready: the window is
-        filled well enough for a fit. samples: samples in the window.
+        stamp_ns: where it applies [ns]. v_east, v_north [m/s]; a_east, a_north [m/s²].
+        ready: from a fit with enough samples (else the nearest sample, zero acceleration).
+        centred: from the window centred on the stamp (else continued from the newest window).
+        samples: samples used.
     """
 
     stamp_ns: int
-    coef: tuple[tuple[float, float], ...]
-    scale_s: float
+    v_east: float
+    v_north: float
+    a_east: float
+    a_north: float
     ready: bool
+    centred: bool
     samples: int
-
-    def at(self, tau: float) -> tuple[float, float, float, float]:
-        """(v_E, v_N, a_E, a_N) at τ seconds from the newest stamp [m/s, m/s²]. Outside the samples'
-        span the polynomial is continued by its tangent line at the nearest end."""
-        if not self.ready:
-            return self.coef[0][0], self.coef[0][1], 0.0, 0.0
-        x = tau / self.scale_s
-        x_end = min(max(x, -1.0), 0.0)
-        ve = vn = de = dn = 0.0
-        for k, (ce, cn) in enumerate(self.coef):
-            ve += ce * x_end**k
-            vn += cn * x_end**k
-            if k:
-                de += k * ce * x_end ** (k - 1)
-                dn += k * cn * x_end ** (k - 1)
-        ae, an = de / self.scale_s, dn / self.scale_s
-        beyond = (x - x_end) * self.scale_s  # seconds past the end of the span (0 inside it)
-        return ve + ae * beyond, vn + an * beyond, ae, an
 
 
 class AccelerationEstimator:
-    """Local least-squares (Savitzky–Golay-like) velocity fit over a sliding window of stamps."""
+    """Centred local least-squares (Savitzky–Golay-like) velocity fit in stamp time."""
 
     def __init__(
-        self, window_s: float = 4.0, order: int = 2, jump_back_s: float = 1.0, max_samples: int = 4096
+        self, window_s: float = 4.0, order: int = 2, jump_back_s: float = 1.0, max_samples: int = 8192
     ) -> None:
         self.window_s = check_range("accel_window_s", window_s, 0.0, 600.0, low_open=True, unit=" s")
         if order not in (1, 2):
@@ -100,30 +87,35 @@ class AccelerationEstimator:
         self.jump_back_s = check_range("jump_back_s", jump_back_s, 0.0, None, unit=" s")
         self.max_samples = int(max_samples)
         self._samples: deque[tuple[int, float, float]] = deque()
-        self._cache: VelocityEstimate | None = None
+        self._cache: dict[int, VelocityEstimate] = {}
         self.resets = 0
         self.dropped = 0
 
     def reset(self) -> None:
         """Forget all samples (after a backward jump of time)."""
         self._samples.clear()
-        self._cache = None
+        self._cache.clear()
 
     @property
     def newest_ns(self) -> int | None:
         """Stamp of the newest sample [ns], or None when empty."""
         return self._samples[-1][0] if self._samples else None
 
+    @property
+    def newest(self) -> tuple[int, float, float] | None:
+        """(stamp [ns], v_E, v_N [m/s]) of the newest sample."""
+        return self._samples[-1] if self._samples else None
+
     def add(self, stamp_ns: int, v_east: float, v_north: float) -> str:
         """Add one sample; returns ``ok``, ``duplicate``, ``out_of_order``, ``reset`` or ``rejected``."""
         if not (math.isfinite(v_east) and math.isfinite(v_north)):
             return "rejected"
         outcome = "ok"
+        self._cache.clear()
         if self._samples:
             newest = self._samples[-1][0]
             if stamp_ns == newest:
                 self._samples[-1] = (stamp_ns, float(v_east), float(v_north))
-                self._cache = None
                 return "duplicate"
             if stamp_ns < newest:
                 if newest - stamp_ns <= self.jump_back_s * NS:
@@ -133,28 +125,49 @@ class AccelerationEstimator:
                 self.resets += 1
                 outcome = "reset"
         self._samples.append((int(stamp_ns), float(v_east), float(v_north)))
-        oldest_allowed = stamp_ns - int(self.window_s * NS)
+        oldest_allowed = stamp_ns - int(2 * self.window_s * NS)
         while self._samples[0][0] < oldest_allowed or len(self._samples) > self.max_samples:
             self._samples.popleft()
-        self._cache = None
         return outcome
 
-    def estimate(self) -> VelocityEstimate | None:
-        """The current fit, or None before the first sample."""
+    def estimate_at(self, stamp_ns: int) -> VelocityEstimate | None:
+        """Velocity and acceleration at a stamp; None before the first sample.
+
+        Inside the data (stamp ≤ newest): the fit over [stamp − window/2, stamp + window/2], evaluated
+        at its centre. Beyond the newest sample: the fit over the last window, evaluated at its end
+        and continued along its tangent. Not ``ready`` (too few samples, or spanning less than a
+        quarter window): the nearest sample, zero acceleration.
+        """
         if not self._samples:
             return None
-        if self._cache is None:
-            self._cache = self._fit()
-        return self._cache
+        stamp_ns = int(stamp_ns)
+        cached = self._cache.get(stamp_ns)
+        if cached is None:
+            cached = self._estimate(stamp_ns)
+            if len(self._cache) > 16:
+                self._cache.clear()
+            self._cache[stamp_ns] = cached
+        return cached
 
-    def _fit(self) -> VelocityEstimate:
-        newest, ve_last, vn_last = self._samples[-1]
-        n = len(self._samples)
-        span = (newest - self._samples[0][0]) / NS
+    def _estimate(self, stamp_ns: int) -> VelocityEstimate:
+        newest = self._samples[-1][0]
+        half = int(self.window_s * NS / 2)
+        centred = stamp_ns <= newest
+        centre = stamp_ns if centred else newest
+        low, high = (centre - half, centre + half) if centred else (newest - 2 * half, newest)
+        data = np.array([s for s in self._samples if low <= s[0] <= high], dtype=float)
+        n = len(data)
+        span = (data[-1, 0] - data[0, 0]) / NS if n else 0.0
         if n < self.order + 2 or span < 0.25 * self.window_s:
-            return VelocityEstimate(newest, ((ve_last, vn_last),), 1.0, False, n)
-        data = np.array(self._samples, dtype=float)
-        x = (data[:, 0] - newest) / NS / span  # in [-1, 0]: a well-conditioned design matrix
+            nearest = min(self._samples, key=lambda s: abs(s[0] - stamp_ns))
+            return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
+        scale = self.window_s / 2
+        x = (data[:, 0] - centre) / NS / scale  # in [-1, 1] (centred) or [-2, 0]
         design = np.vander(x, self.order + 1, increasing=True)  # columns 1, x, (x²)
         coef, *_ = np.linalg.lstsq(design, data[:, 1:3], rcond=None)
-        return VelocityEstimate(newest, tuple((float(a), float(b)) for a, b in coef), span, True, n)
+        ve, vn = float(coef[0, 0]), float(coef[0, 1])  # value at x = 0
+        ae, an = float(coef[1, 0]) / scale, float(coef[1, 1]) / scale  # derivative at x = 0
+        if not centred:
+            ahead = (stamp_ns - newest) / NS
+            ve, vn = ve + ae * ahead, vn + an * ahead
+        return VelocityEstimate(stamp_ns, ve, vn, ae, an, True, centred, n)

@@ -100,6 +100,13 @@ SPECS: tuple[ParameterSpec, ...] = (
         "accel_window_s", 4.0, "window of the velocity fit; outputs are delayed by half of it [s]", 0.2, 120.0
     ),
     ParameterSpec(
+        "input_latency_s",
+        0.5,
+        "allowance for vel/odom delivery latency; the state lags the clock by accel_window_s/2 + this [s]",
+        0.0,
+        30.0,
+    ),
+    ParameterSpec(
         "accel_fit_order",
         1,
         "polynomial order of the acceleration fit (1: lag window/2, 2: no lag)",
@@ -198,6 +205,7 @@ class PipelineConfig:
     heading_accuracy_deg: float = 0.25
     accel_window_s: float = 4.0
     accel_fit_order: int = 2
+    input_latency_s: float = 0.5
     cog_min_speed_mps: float = 0.5
 
     @classmethod

@@ -19,9 +19,10 @@ Policy, in short (SI and radians throughout):
 
 - The integration starts (from the ``start`` state of the core) at the first tick with a valid fix
   and velocity; before that only diagnostics are produced (state ``invalid``).
-- Each tick advances the state to the **state time** ``now − accel_window_s/2`` (the centre of the
-  velocity fit, see :mod:`~gyrocompass_sim.ros.accel`) with the motion held at the midpoint of the
-  step: latitude from the last fix propagated by φ' = v_N/R, velocity and acceleration from the
+- Each tick advances the state to the **state time** ``now − accel_window_s/2 − input_latency_s``
+  (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.ros.accel`, with an
+  allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
+  last fix propagated by φ' = v_N/R, velocity and acceleration from the
   same fit. Every output is stamped with the state time it describes.
 - Inputs older than ``input_timeout_s`` (by receive time) are stale: the compass keeps integrating
   on the last valid latitude and velocity with zero acceleration (steady motion: holding a turn's
@@ -282,7 +283,7 @@ class CompassPipeline:
         self.params = self.config.compass_parameters()
         self.constants = ModelConstants.from_parameters(self.params)
         self.estimator = self._new_estimator()
-        self.delay_ns = int(round(self.config.accel_window_s / 2 * NS))
+        self.delay_ns = self._delay_ns(self.config)
         self.latest: HeadingOutput | None = None
         self.state = STATE_INVALID
         self.message = "waiting for a valid fix and velocity"
@@ -296,7 +297,7 @@ class CompassPipeline:
         self._fix_rx: int | None = None
         self._vel_ref: tuple[int, int] | None = None  # (stamp, receive) of the newest velocity sample
         self._vel_rx: int | None = None
-        self._held: VelocityEstimate | None = None
+        self._held: tuple[int, float, float] | None = None  # newest valid (stamp, v_E, v_N)
         self._odom_heading = HeadingHistory(self.config.accel_window_s + self.config.input_timeout_s)
         self._cog: float | None = None
         self._rejected = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
@@ -308,6 +309,11 @@ class CompassPipeline:
         self._ff_cache: tuple[float, Any] | None = None
 
     # -- configuration -------------------------------------------------------------------------
+    @staticmethod
+    def _delay_ns(config: PipelineConfig) -> int:
+        """State time lag behind the clock: half the fit window plus the latency allowance [ns]."""
+        return int(round((config.accel_window_s / 2 + config.input_latency_s) * NS))
+
     def _new_estimator(self) -> AccelerationEstimator:
         return AccelerationEstimator(self.config.accel_window_s, self.config.accel_fit_order)
 
@@ -325,7 +331,8 @@ class CompassPipeline:
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
             self.estimator = self._new_estimator()
             self._vel_ref = None
-            self.delay_ns = int(round(config.accel_window_s / 2 * NS))
+            self._held = None
+        self.delay_ns = self._delay_ns(config)
         if (old.accel_window_s, old.input_timeout_s) != (config.accel_window_s, config.input_timeout_s):
             self._odom_heading = HeadingHistory(config.accel_window_s + config.input_timeout_s)
 
@@ -382,7 +389,7 @@ class CompassPipeline:
             self._event(receive_ns, "velocity stamps jumped back: acceleration estimator reset")
         self._vel_ref = (sample.stamp_ns, int(receive_ns))
         self._vel_rx = int(receive_ns)
-        self._held = self.estimator.estimate()
+        self._held = self.estimator.newest
         if sample.heading is not None and sample.heading_rate is not None:
             self._odom_heading.add(sample.stamp_ns, sample.heading, sample.heading_rate)
         return None
@@ -399,34 +406,39 @@ class CompassPipeline:
 
     def _extrapolation_s(self, t: int, stamp: int, receive: int) -> float:
         """Seconds from a sample to t, by stamp if stamps agree with the clock (else by receive time),
-        limited to [−accel_window_s, input_timeout_s]: the fitted line is used inside its window
-        (e.g. at the midpoint of a step) and extrapolated at most to the timeout."""
+        limited to [−accel_window_s, input_timeout_s]: inside the data the centred fit applies, beyond
+        the newest sample the motion is extrapolated at most to the timeout."""
         timeout = self.config.input_timeout_s
         ref = stamp if abs(receive - stamp) <= timeout * NS else receive
         return min(max((t - ref) / NS, -self.config.accel_window_s), timeout)
 
-    def _velocity(self) -> VelocityEstimate:
-        """The live fit, or the last one held (zero acceleration) after the estimator was reset."""
-        est = self.estimator.estimate()
-        if est is not None:
-            return est
-        assert self._held is not None
-        held = self._held
-        return VelocityEstimate(held.stamp_ns, (held.at(0.0)[:2],), 1.0, False, 0)
+    def _velocity(self, t: int, fresh: bool) -> VelocityEstimate:
+        """The fit at state time t (inputs fresh), or the newest valid velocity held with zero
+        acceleration (stale, or the estimator was reset)."""
+        assert self._held is not None and self._vel_ref is not None
+        newest, rx = self._vel_ref
+        if fresh:
+            target = newest + int(self._extrapolation_s(t, newest, rx) * NS)
+            est = self.estimator.estimate_at(target)
+            if est is not None:
+                return est
+        stamp, v_east, v_north = self._held
+        return VelocityEstimate(stamp, v_east, v_north, 0.0, 0.0, False, False, 0)
 
     def _motion(self, t: int, fresh: bool) -> tuple[MotionInput, VelocityEstimate]:
-        est = self._velocity()
+        """The ship's motion at state time t (held when not fresh)."""
         assert self._fix is not None and self._fix_rx is not None
-        if fresh and self._vel_ref is not None:
-            tau = self._extrapolation_s(t, *self._vel_ref)
-            v_east, v_north, a_east, a_north = est.at(tau)
+        est = self._velocity(t, fresh)
+        if fresh and est.ready:
+            v_east, v_north, a_east, a_north = est.v_east, est.v_north, est.a_east, est.a_north
+        else:
+            v_east, v_north, a_east, a_north = est.v_east, est.v_north, 0.0, 0.0
+        if fresh:
             tau_fix = self._extrapolation_s(t, self._fix.stamp_ns, self._fix_rx)
             latitude = self._fix.latitude + v_north * tau_fix / self.params.earth.radius
             limit = self.params.latitude_limit - 1e-9
             latitude = min(max(latitude, -limit), limit)
         else:
-            v_east, v_north = est.at(0.0)[:2]
-            a_east = a_north = 0.0
             latitude = self._fix.latitude
         return MotionInput(latitude, v_east, v_north, a_east, a_north), est
 
@@ -661,7 +673,7 @@ class CompassPipeline:
         def age(rx: int | None) -> str:
             return "never" if rx is None else f"{(now - rx) / NS:.3f}"
 
-        est = self.estimator.estimate()
+        est = self.estimator.estimate_at(now - self.delay_ns)
         out = self.latest if self._stepper is not None else None
         correction_active = self.config.correction
         if self.config.correction == "auto" and (out is None or not out.valid):
