@@ -146,6 +146,8 @@ def test_sigint_no_loss_at_100hz(graph, tmp_path):
     info = bag_info(bag)
     assert not info.recovered and (bag / "metadata.yaml").is_file()
     assert info.message_count == n
+    assert info.topic("/imu").latched  # the publisher's offered QoS is in the metadata, for playback
+    assert "transient_local" in (bag / "metadata.yaml").read_text()
     values = [deserialize(m).linear_acceleration.x for m in read_bag(bag)]
     assert values == [float(i) for i in range(n)]
 

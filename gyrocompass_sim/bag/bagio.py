@@ -30,7 +30,7 @@ from types import TracebackType
 from typing import Any, NamedTuple
 
 from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.interfaces import Qos
+from rosbags.interfaces import Qos, QosDurability
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
@@ -96,6 +96,12 @@ class TopicInfo:
     name: str
     msgtype: str  # 'pkg/msg/Type'
     message_count: int
+    qos: tuple[Qos, ...] = ()  # QoS offered by the recorded publishers (empty if unknown)
+
+    @property
+    def latched(self) -> bool:
+        """True if every recorded publisher was transient-local (a 'latched' topic)."""
+        return bool(self.qos) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in self.qos)
 
 
 @dataclass(frozen=True)
@@ -454,13 +460,15 @@ class BagReader:
     def _reader_info(self, reader: AnyReader) -> BagInfo:
         counts: dict[str, int] = {}
         types: dict[str, str] = {}
+        qos: dict[str, list[Qos]] = {}
         for connection in reader.connections:
             counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
             types.setdefault(connection.topic, connection.msgtype)
+            qos.setdefault(connection.topic, []).extend(getattr(connection.ext, "offered_qos_profiles", []))
         count = reader.message_count
         return BagInfo(
             path=self.path,
-            topics=tuple(TopicInfo(name, types[name], counts[name]) for name in types),
+            topics=tuple(TopicInfo(name, types[name], counts[name], tuple(qos[name])) for name in types),
             message_count=count,
             start_ns=reader.start_time if count else 0,
             end_ns=max(reader.end_time - 1, reader.start_time) if count else 0,

@@ -5,7 +5,8 @@ after a check that each one decodes as its declared type, so a bag with wrong ty
 error instead of feeding garbage to subscribers. Message ``k`` is published at wall time
 ``start + (t_k - t_0) / rate``. With ``clock`` the player publishes ``/clock`` (rosgraph_msgs/Clock) with the
 bag time being played, ``clock_hz`` times per wall second and just before each message, so that nodes with
-``use_sim_time`` follow the bag. Publishers are reliable, volatile, depth 1000 (the ROS default policies).
+``use_sim_time`` follow the bag. Publishers are reliable, depth 1000, volatile, or transient-local for a topic
+whose recorded publishers all were (as ``ros2 bag play`` does for latched topics).
 """
 
 from __future__ import annotations
@@ -33,6 +34,12 @@ PUBLISHER_QOS = QoSProfile(
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -140,7 +147,10 @@ class _Playback:
         self.node, self.reader, self.stats, self.stop = node, reader, stats, stop
         self.rate, self.progress = rate, progress
         self.publishers = {
-            name: node.create_publisher(cls, name, PUBLISHER_QOS) for name, cls in classes.items()
+            name: node.create_publisher(
+                cls, name, LATCHED_QOS if reader.info.topic(name).latched else PUBLISHER_QOS
+            )
+            for name, cls in classes.items()
         }
         self.clock_pub = None
         self.clock_period = 1.0 / clock_hz

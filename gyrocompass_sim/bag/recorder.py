@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from .bagio import (
     DEFAULT_CHUNK_INTERVAL,
@@ -142,7 +143,8 @@ class BagRecorder(Node):
 
     def _subscribe(self, name: str, msgtype: str) -> None:
         cls = message_class(msgtype)
-        self.writer.add_topic(name, msgtype)
+        offered = [to_rosbags_qos(p.qos_profile) for p in self.get_publishers_info_by_topic(name)]
+        self.writer.add_topic(name, msgtype, qos=offered)
         write = self.writer.write
         clock = self.get_clock()
 
@@ -161,6 +163,26 @@ class BagRecorder(Node):
         self._raw_subs.append(self.create_subscription(cls, name, callback, self._qos(name), raw=True))
         self.subscribed[name] = msgtype
         self.get_logger().debug(f"recording {name} ({msgtype})")
+
+
+def to_rosbags_qos(profile: QoSProfile) -> Qos:
+    """rclpy QoS profile -> rosbags Qos (as written to metadata.yaml's offered_qos_profiles)."""
+
+    def split(duration: Any) -> QosTime:
+        sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec)
+
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=split(profile.deadline),
+        lifespan=split(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=split(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 class _StopFlag:
