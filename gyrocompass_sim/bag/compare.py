@@ -1,0 +1,523 @@
+"""Offline comparison of a recording with the analytic results (``gyrocompass-sim compare``).
+
+Reads the compass node's topics from a bag (``fix``, ``vel``, ``heading/deviation``, ``diagnostics``)
+and checks them against theory:
+
+- **velocity deviation**: ``heading/deviation.x`` against α* of (3.3) recomputed from the recorded
+  inputs at the same stamps;
+- **ballistic deviation**: ``heading/deviation.y`` against an independent re-simulation of the
+  recorded inputs with the core (velocity through a cubic spline, accelerations its derivative,
+  DOP853), and against the linear theory (4.3), reporting where the linear theory departs (§8.1);
+- **fixed foundation**: the natural frequencies estimated from the recording (Prony's method) against
+  ω1, ω2 of (5.14);
+- **random torque** (several bags with the same inputs and different seeds): the spread of x1..x4
+  over the bags against (6.9);
+- **space gyrocompass**: β and γ stay at zero and α follows α* (3.8).
+
+Each check has a tolerance; :func:`compare` returns a :class:`Report` whose ``passed`` is False when a
+check exceeds it. Tolerances are stated with their reason in :data:`TOLERANCES`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core import (
+    MotionInput,
+    ParameterError,
+    fixed_foundation,
+    resolve,
+    simulate,
+    velocity_deviation,
+)
+from ..core.params import CompassParameters
+from ..core.recorded import RecordedMotion
+from .bagio import BagError, bag_info, deserialize, fully_qualified, read_bag
+
+NS = 1_000_000_000
+ARCMIN = 60.0 * 180.0 / math.pi
+
+TOLERANCES: dict[str, tuple[float, str]] = {
+    "velocity_deviation_rad": (
+        2e-5,
+        "α* is evaluated by the node from its velocity fit at the state time and here from the recorded "
+        "samples interpolated linearly; 2e-5 rad (4″) covers interpolation between samples in a 1°/s turn",
+    ),
+    "ballistic_relative": (
+        0.03,
+        "the node integrates RK4 on its fitted accelerations with the motion held over each tick; the "
+        "re-simulation uses a spline and DOP853: their difference stays within 3 % of the peak |x1| "
+        "(plus 2e-5 rad for runs where x1 is ~0)",
+    ),
+    "ballistic_floor_rad": (2e-5, "absolute part of the ballistic-deviation tolerance"),
+    "frequency_relative": (
+        0.01,
+        "Prony's estimate on a few hours of a noise-free recording resolves ω1, ω2 to ≪ 1 %; (5.14) itself "
+        "uses P − mRU²cos²φ ≈ P (5.8), an error below 0.1 %",
+    ),
+    "space_tilt_rad": (
+        1e-6,
+        "(3.8) is exact for the inputs the model receives; what remains is the mismatch between the node's "
+        "fitted accelerations and its velocities, far below 1e-6 rad",
+    ),
+    "variance_sigmas": (
+        3.0,
+        "the sample variance of N normal draws has a relative standard deviation sqrt(2/(N−1)); a ratio "
+        "to (6.9) within 3 of them passes",
+    ),
+}
+
+
+@dataclass
+class Recording:
+    """The compass topics of one bag as arrays (times in s of the bag clock, angles in rad)."""
+
+    path: Path
+    fix_t: np.ndarray
+    latitude: np.ndarray
+    vel_t: np.ndarray
+    v_east: np.ndarray
+    v_north: np.ndarray
+    dev_t: np.ndarray
+    alpha_star: np.ndarray
+    ballistic: np.ndarray
+    total: np.ndarray
+    diag_t: np.ndarray
+    diag: dict[str, np.ndarray]
+    meta: dict[str, str]
+
+    @property
+    def speed_max(self) -> float:
+        """Largest recorded speed over ground [m/s]."""
+        return float(np.max(np.hypot(self.v_east, self.v_north))) if self.vel_t.size else 0.0
+
+
+def _stamp(msg: Any) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Recording:
+    """Read the compass topics of a bag; raises :class:`BagError` when one is missing or mistyped."""
+    info = bag_info(path)
+    expected = {
+        fully_qualified(fix_topic): "sensor_msgs/msg/NavSatFix",
+        fully_qualified(vel_topic): "geometry_msgs/msg/TwistStamped",
+        "/heading/deviation": "geometry_msgs/msg/Vector3Stamped",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
+    for topic, msgtype in expected.items():
+        actual = info.topic(topic).msgtype
+        if actual != msgtype:
+            raise BagError(f"{path}: topic {topic} has type {actual}, expected {msgtype}")
+    fix, vel, dev, diag_rows = [], [], [], []
+    meta: dict[str, str] = {}
+    for message in read_bag(path, topics=list(expected)):
+        msg = deserialize(message)
+        topic = fully_qualified(message.topic)
+        if topic == fully_qualified(fix_topic):
+            if msg.status.status >= 0 and math.isfinite(msg.latitude):
+                fix.append((_stamp(msg), math.radians(msg.latitude)))
+        elif topic == fully_qualified(vel_topic):
+            vel.append((_stamp(msg), msg.twist.linear.x, msg.twist.linear.y))
+        elif topic == "/heading/deviation":
+            dev.append((_stamp(msg), msg.vector.x, msg.vector.y, msg.vector.z))
+        else:
+            for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if "beta_rad" not in values:
+                    continue
+                for key in ("compass", "epsilon_deg", "start", "started_at_s", "correction"):
+                    if key in values:
+                        meta[key] = values[key]
+                diag_rows.append((_stamp(msg), values))
+    if len(dev) < 4 or len(vel) < 4 or not fix:
+        raise BagError(
+            f"{path}: too few compass messages (deviation {len(dev)}, vel {len(vel)}, fix {len(fix)})"
+        )
+    fix_a, vel_a, dev_a = np.array(fix), np.array(vel), np.array(dev)
+    keys = ("alpha_rad", "beta_rad", "gamma_rad", "delta_rad", "delta_star_rad", "alpha_star_rad")
+    diag = {k: np.array([float(v[k]) for _, v in diag_rows]) for k in keys}
+    return Recording(
+        path=Path(path),
+        fix_t=fix_a[:, 0],
+        latitude=fix_a[:, 1],
+        vel_t=vel_a[:, 0],
+        v_east=vel_a[:, 1],
+        v_north=vel_a[:, 2],
+        dev_t=dev_a[:, 0],
+        alpha_star=dev_a[:, 1],
+        ballistic=dev_a[:, 2],
+        total=dev_a[:, 3],
+        diag_t=np.array([t for t, _ in diag_rows]),
+        diag=diag,
+        meta=meta,
+    )
+
+
+def compass_of(recording: Recording, compass: str | None = None) -> CompassParameters:
+    """The compass the node ran: name and ε from its diagnostics, unless ``compass`` is given."""
+    name = compass or recording.meta.get("compass", "roitenberg1964")
+    epsilon = recording.meta.get("epsilon_deg")
+    return resolve(name, math.radians(60.0), epsilon=math.radians(float(epsilon)) if epsilon else None)
+
+
+@dataclass
+class Check:
+    """One comparison: a measured value against a tolerance (``passed`` None = informational)."""
+
+    name: str
+    value: float
+    tolerance: float | None
+    passed: bool | None
+    unit: str
+    note: str = ""
+
+
+@dataclass
+class Report:
+    """All checks of one comparison, and the arrays behind the plots."""
+
+    bags: list[str]
+    kind: str
+    checks: list[Check] = field(default_factory=list)
+    series: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        """True when no check exceeded its tolerance."""
+        return all(c.passed is not False for c in self.checks)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary (``summary.json``)."""
+        return {
+            "bags": self.bags,
+            "kind": self.kind,
+            "passed": self.passed,
+            "checks": [asdict(c) for c in self.checks],
+            "tolerances": {k: {"value": v, "reason": r} for k, (v, r) in TOLERANCES.items()},
+        }
+
+
+def _interp_inputs(rec: Recording, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    lat = np.interp(t, rec.fix_t, rec.latitude)
+    return lat, np.interp(t, rec.vel_t, rec.v_east), np.interp(t, rec.vel_t, rec.v_north)
+
+
+def check_velocity_deviation(rec: Recording, params: CompassParameters, report: Report) -> None:
+    """heading/deviation.x against (3.3) recomputed from the recorded inputs."""
+    inside = (rec.dev_t >= rec.vel_t[0]) & (rec.dev_t <= rec.vel_t[-1])
+    t = rec.dev_t[inside]
+    lat, ve, vn = _interp_inputs(rec, t)
+    theory = np.array(
+        [velocity_deviation(MotionInput(a, b, c), params) for a, b, c in zip(lat, ve, vn, strict=True)]
+    )
+    error = float(np.max(np.abs(rec.alpha_star[inside] - theory)))
+    tol = TOLERANCES["velocity_deviation_rad"][0]
+    report.checks.append(
+        Check(
+            "velocity deviation α* vs (3.3)",
+            error,
+            tol,
+            error <= tol,
+            "rad",
+            f"max |α*| {np.max(np.abs(theory)):.4g} rad",
+        )
+    )
+    report.series["alpha_star"] = (t, rec.alpha_star[inside], theory)
+
+
+def resimulate(rec: Recording, params: CompassParameters, model: str) -> tuple[np.ndarray, np.ndarray]:
+    """x1 at the recording's deviation stamps from the core over the recorded inputs (same start)."""
+    t0 = float(rec.dev_t[0])
+    motion = RecordedMotion(rec.vel_t - t0, rec.v_east, rec.v_north)
+    duration = float(rec.dev_t[-1] - t0)
+    interval = float(np.median(np.diff(rec.dev_t)))
+    interval = duration / max(1, round(duration / interval))
+    latitude = float(np.interp(t0, rec.fix_t, rec.latitude))
+    result = simulate(
+        params,
+        motion,
+        latitude,
+        duration,
+        interval,
+        start=rec.meta.get("start", "steady"),
+        model=model,
+        method="adaptive",
+        rtol=1e-9,
+        atol=1e-12,
+    )
+    return result.t + t0, np.interp(rec.dev_t, result.t + t0, result.x[0])
+
+
+def check_ballistic(rec: Recording, params: CompassParameters, report: Report) -> None:
+    """heading/deviation.y against a re-simulation (nonlinear) and the linear theory (4.3)."""
+    _, nonlinear = resimulate(rec, params, "nonlinear")
+    peak = float(np.max(np.abs(nonlinear)))
+    error = float(np.max(np.abs(rec.ballistic - nonlinear)))
+    relative, floor = TOLERANCES["ballistic_relative"][0], TOLERANCES["ballistic_floor_rad"][0]
+    tol = relative * peak + floor
+    report.checks.append(
+        Check(
+            "ballistic deviation x1 vs re-simulation (1.25)",
+            error,
+            tol,
+            error <= tol,
+            "rad",
+            f"peak |x1| {peak * ARCMIN:.2f}′, max difference {error * ARCMIN:.3f}′",
+        )
+    )
+    report.series["ballistic"] = {"t": rec.dev_t, "recorded": rec.ballistic, "nonlinear": nonlinear}
+    if peak < 1e-6:
+        return
+    _, linear = resimulate(rec, params, "linear")
+    report.series["ballistic"]["linear"] = linear
+    departure = np.abs(linear - nonlinear) > 0.1 * peak
+    first = float(rec.dev_t[np.argmax(departure)] - rec.dev_t[0]) if departure.any() else float("nan")
+    rms = float(np.sqrt(np.mean((linear - nonlinear) ** 2)))
+    x4 = rec.diag["delta_rad"] - rec.diag["delta_star_rad"] if rec.diag_t.size else np.zeros(1)
+    report.checks.append(
+        Check(
+            "linear theory (4.3) vs nonlinear, RMS of x1 difference",
+            rms,
+            None,
+            None,
+            "rad",
+            (
+                f"departs by more than 10 % of the peak after {first:.0f} s; "
+                f"max |x4| = {math.degrees(float(np.max(np.abs(x4)))):.2f}° (the linearisation of sin/cos δ "
+                "and the neglected forcing×x products of §8.1 grow with x4)"
+                if departure.any()
+                else "stays within 10 % of the peak throughout"
+            ),
+        )
+    )
+
+
+def prony(samples: np.ndarray, dt: float, order: int = 4) -> np.ndarray:
+    """Angular frequencies [rad/s] of undamped sinusoids in uniformly sampled data (Prony's method)."""
+    rows = np.array([samples[n - order : n][::-1] for n in range(order, len(samples))])
+    coef = np.linalg.lstsq(rows, samples[order:], rcond=None)[0]
+    roots = np.roots(np.concatenate([[1.0], -coef]))
+    return np.sort(np.unique(np.round(np.abs(np.angle(roots)) / dt, 12)))
+
+
+def check_fixed_foundation(rec: Recording, params: CompassParameters, report: Report) -> None:
+    """Periods of the free oscillation in the recording against ω1, ω2 of (5.14)."""
+    dt = float(np.median(np.diff(rec.dev_t)))
+    step = max(1, int(round(10.0 / dt)))  # resample near 10 s: well above the noise of the fit
+    grid = np.arange(rec.dev_t[0], rec.dev_t[-1], dt * step)
+    x1 = np.interp(grid, rec.dev_t, rec.ballistic)
+    x1 = x1 - np.mean(x1) if abs(np.mean(x1)) > 10 * np.std(x1) else x1
+    measured = prony(x1 / np.max(np.abs(x1)), dt * step)
+    ff = fixed_foundation(float(np.mean(rec.latitude)), params)
+    tol = TOLERANCES["frequency_relative"][0]
+    for label, theory in (("ω1 (Schuler-type)", ff.omega1), ("ω2 (housing)", ff.omega2)):
+        nearest = float(measured[np.argmin(np.abs(measured - theory))]) if measured.size else float("nan")
+        error = abs(nearest / theory - 1)
+        report.checks.append(
+            Check(
+                f"fixed foundation {label} vs (5.14)",
+                error,
+                tol,
+                bool(error <= tol),
+                "relative",
+                f"measured period {2 * math.pi / nearest / 60:.3f} min, theory {2 * math.pi / theory / 60:.3f} min",
+            )
+        )
+    report.series["free"] = {"t": rec.dev_t, "x1": rec.ballistic}
+
+
+def check_space(rec: Recording, report: Report) -> None:
+    """(3.8): β = γ = 0 and α = α* for the space gyrocompass."""
+    tol = TOLERANCES["space_tilt_rad"][0]
+    for name, values in (
+        ("β", rec.diag["beta_rad"]),
+        ("γ", rec.diag["gamma_rad"]),
+        ("x1 = α − α*", rec.ballistic),
+    ):
+        value = float(np.max(np.abs(values))) if values.size else float("nan")
+        report.checks.append(Check(f"space gyrocompass max |{name}| (3.8)", value, tol, value <= tol, "rad"))
+
+
+def check_variance(
+    recs: Sequence[Recording], params: CompassParameters, torque_psd_z: float, report: Report
+) -> None:
+    """Sample variance over bags of x1..x4 against (6.9) at the common output times."""
+    n = len(recs)
+    start = max(r.diag_t[0] for r in recs)
+    end = min(r.diag_t[-1] for r in recs)
+    grid = np.linspace(start, end, 7)[1:]
+    columns = []
+    for r in recs:
+        x2 = np.interp(grid, r.diag_t, r.diag["beta_rad"])
+        x3 = np.interp(grid, r.diag_t, r.diag["gamma_rad"])
+        x4 = np.interp(grid, r.diag_t, r.diag["delta_rad"] - r.diag["delta_star_rad"])
+        x1 = np.interp(grid, r.dev_t, r.ballistic)
+        columns.append(np.vstack([x1, x2, x3, x4]))
+    stack = np.array(columns)  # (bags, 4, times)
+    variance = np.var(stack, axis=0, ddof=1)
+    started = float(recs[0].meta.get("started_at_s", recs[0].dev_t[0]))
+    ff = fixed_foundation(float(np.mean(recs[0].latitude)), params)
+    theory = ff.variance(grid - started, torque_psd_z, params)
+    sigma = math.sqrt(2.0 / (n - 1))
+    tol = TOLERANCES["variance_sigmas"][0] * sigma
+    for j in range(4):
+        ratio = variance[j] / theory[j]
+        worst = float(np.max(np.abs(ratio - 1)))
+        report.checks.append(
+            Check(
+                f"variance of x{j + 1} over {n} bags / (6.9)",
+                worst,
+                tol,
+                worst <= tol,
+                "|ratio − 1|",
+                "ratios " + ", ".join(f"{v:.2f}" for v in ratio),
+            )
+        )
+    report.series["variance"] = {"t": grid - started, "sample": variance, "theory": theory}
+
+
+def compare(
+    bags: Sequence[str | Path],
+    *,
+    compass: str | None = None,
+    torque_psd_z: float = 0.0,
+    fix_topic: str = "fix",
+    vel_topic: str = "vel",
+) -> Report:
+    """Compare one bag (or a set with random torque) with theory; see the module docstring."""
+    recs = [load(b, fix_topic, vel_topic) for b in bags]
+    params = compass_of(recs[0], compass)
+    if len(recs) > 1:
+        if not torque_psd_z > 0:
+            raise ParameterError("--torque-psd must be > 0 to compare a set of bags with (6.9)")
+        report = Report([str(b) for b in bags], "random torque set")
+        check_variance(recs, params, torque_psd_z, report)
+        return report
+    rec = recs[0]
+    if params.is_space_compass:
+        kind = "space gyrocompass"
+    elif rec.speed_max < 0.05:
+        kind = "fixed foundation"
+    else:
+        kind = "under way"
+    report = Report([str(rec.path)], kind)
+    check_velocity_deviation(rec, params, report)
+    if kind == "fixed foundation":
+        check_fixed_foundation(rec, params, report)
+    else:
+        check_ballistic(rec, params, report)
+    if kind == "space gyrocompass":
+        check_space(rec, report)
+    report.series["diag"] = {"t": rec.diag_t, **rec.diag}
+    return report
+
+
+def write_report(report: Report, directory: str | Path) -> Path:
+    """Write ``report.md``, ``summary.json`` and PNG plots into ``directory``; returns the Markdown path."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(report.summary(), indent=2) + "\n", encoding="utf-8")
+    plots = _plots(report, out)
+    lines = [
+        f"# Comparison with theory: {report.kind}",
+        "",
+        "Bags: " + ", ".join(f"`{b}`" for b in report.bags),
+        "",
+        f"**{'PASSED' if report.passed else 'FAILED'}**",
+        "",
+        "| check | value | tolerance | result | note |",
+        "|---|---|---|---|---|",
+    ]
+    for c in report.checks:
+        result = "info" if c.passed is None else ("pass" if c.passed else "**FAIL**")
+        tol = "" if c.tolerance is None else f"{c.tolerance:.3g} {c.unit}"
+        lines.append(f"| {c.name} | {c.value:.4g} {c.unit} | {tol} | {result} | {c.note} |")
+    lines += ["", "Tolerances and why:", ""]
+    lines += [f"- `{k}` = {v:g}: {r}" for k, (v, r) in TOLERANCES.items()]
+    lines += ["", *[f"![{p.stem}]({p.name})" for p in plots], ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _plots(report: Report, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    series = report.series
+    if "ballistic" in series or "alpha_star" in series:
+        fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+        if "alpha_star" in series:
+            t, recorded, theory = series["alpha_star"]
+            axes[0].plot((t - t[0]) / 60, np.degrees(recorded), label="recorded heading/deviation.x")
+            axes[0].plot((t - t[0]) / 60, np.degrees(theory), "--", label="(3.3) from recorded inputs")
+            axes[0].set_ylabel("velocity deviation α* [deg]")
+            axes[0].legend(fontsize=8)
+        if "ballistic" in series:
+            b = series["ballistic"]
+            minutes = (b["t"] - b["t"][0]) / 60
+            axes[1].plot(minutes, b["recorded"] * ARCMIN, label="recorded x1")
+            axes[1].plot(minutes, b["nonlinear"] * ARCMIN, "--", label="re-simulation (1.25)")
+            if "linear" in b:
+                axes[1].plot(minutes, b["linear"] * ARCMIN, ":", label="linear theory (4.3)")
+            axes[1].set_ylabel("ballistic deviation x1 [arcmin]")
+            axes[1].legend(fontsize=8)
+        axes[1].set_xlabel("t [min]")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        paths.append(out / "deviations.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    if "free" in series:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        f = series["free"]
+        ax.plot((f["t"] - f["t"][0]) / 60, f["x1"] * ARCMIN)
+        ax.set_xlabel("t [min]")
+        ax.set_ylabel("x1 [arcmin]")
+        ax.grid(True, alpha=0.3)
+        ax.set_title("Free oscillation on a fixed foundation")
+        fig.tight_layout()
+        paths.append(out / "free_oscillation.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    if "variance" in series:
+        v = series["variance"]
+        fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+        for j, ax in enumerate(axes.flat):
+            ax.plot(v["t"] / 60, v["sample"][j], "o", label="sample over bags")
+            ax.plot(v["t"] / 60, v["theory"][j], "-", label="(6.9)")
+            ax.set_ylabel(f"var x{j + 1} [rad²]")
+            ax.grid(True, alpha=0.3)
+        axes.flat[0].legend(fontsize=8)
+        fig.tight_layout()
+        paths.append(out / "variance.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    diag = series.get("diag")
+    if diag is not None and diag["t"].size:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        minutes = (diag["t"] - diag["t"][0]) / 60
+        ax.plot(minutes, diag["beta_rad"] * ARCMIN, label="β")
+        ax.plot(minutes, diag["gamma_rad"] * ARCMIN, label="γ")
+        ax.plot(minutes, (diag["delta_rad"] - diag["delta_star_rad"]) * ARCMIN / 10, label="(δ − δ*)/10")
+        ax.set_ylabel("[arcmin]")
+        ax.set_xlabel("t [min]")
+        ax.legend(fontsize=8)
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        paths.append(out / "gyrosphere.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    return paths

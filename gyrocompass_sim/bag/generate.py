@@ -1,0 +1,84 @@
+"""Offline bag generation: a ship-motion scenario's ``fix``/``vel`` stream, run through the compass model.
+
+The inputs are exactly what ``ship_motion_node`` publishes for the same parameters (same scenario
+builder and track integration), stamped on a fixed epoch so that a bag is reproducible byte for byte;
+the outputs come from :func:`~gyrocompass_sim.bag.replay.replay`. This is how the sample bags in
+``bags/`` are made (``bags/README.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from ..core.params import EarthConstants, ParameterError
+from ..ros.messages import fix_message, vel_message
+from ..ros.pipeline import PipelineConfig
+from ..ros.ship_motion_node import SHIP_PARAMETERS, ShipTrack, make_scenario
+from .bagio import BagExistsError, BagWriter
+from .replay import ReplayStats, replay
+
+EPOCH_NS = 1_767_225_600 * 1_000_000_000
+"""Scenario time 0 of generated bags: 2026-01-01T00:00:00Z [ns]."""
+
+
+def ship_values(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``ship_motion_node`` parameter values: its defaults with ``overrides`` (names checked)."""
+    values = {name: default for name, default, _, _ in SHIP_PARAMETERS}
+    for name, value in overrides.items():
+        if name not in values:
+            raise ParameterError(f"{name} is not a parameter of ship_motion_node")
+        values[name] = value
+    return values
+
+
+def write_inputs(path: str | Path, ship: Mapping[str, Any], duration_s: float, rate_hz: float) -> int:
+    """Write ``fix`` and ``vel`` of the scenario at ``rate_hz`` for ``duration_s`` into a new bag."""
+    values = ship_values(ship)
+    scenario = make_scenario(values)
+    track = ShipTrack(
+        scenario,
+        math.radians(values["latitude_deg"]),
+        math.radians(values["longitude_deg"]),
+        EarthConstants().radius,
+    )
+    samples = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
+    with BagWriter(path) as writer:
+        writer.add_topic("fix", "sensor_msgs/msg/NavSatFix")
+        writer.add_topic("vel", "geometry_msgs/msg/TwistStamped")
+        for k in range(samples):
+            t = k / rate_hz
+            track.advance(t)
+            stamp = EPOCH_NS + round(t * 1e9)
+            v = scenario.velocity(t)
+            writer.write_message("fix", stamp, fix_message(stamp, track.latitude, track.longitude))
+            writer.write_message("vel", stamp, vel_message(stamp, v.v_east, v.v_north))
+    return samples
+
+
+def generate(
+    output: str | Path,
+    ship: Mapping[str, Any],
+    compass: Mapping[str, Any],
+    duration_s: float,
+    input_rate_hz: float = 10.0,
+    diagnostics_period_s: float = 0.0,
+    progress: Callable[[float], None] | None = None,
+) -> ReplayStats:
+    """A bag with the scenario's inputs and the compass node's outputs (``compass``: node parameters)."""
+    output = Path(output)
+    if output.exists():
+        raise BagExistsError(f"{output} exists already; not overwriting a bag (choose another path)")
+    config = PipelineConfig.from_mapping(dict(compass))
+    workdir = Path(tempfile.mkdtemp(prefix="gyrocompass_inputs_"))
+    try:
+        write_inputs(workdir / "inputs", ship, duration_s, input_rate_hz)
+        return replay(
+            workdir / "inputs", output, config, diagnostics_period_s=diagnostics_period_s, progress=progress
+        )
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)

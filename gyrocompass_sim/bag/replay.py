@@ -1,0 +1,136 @@
+"""Offline replay: run the compass model over the ship motion recorded in a bag, as fast as possible.
+
+The recorded inputs (NavSatFix + TwistStamped, or Odometry) are fed, in log-time order, into the same
+:class:`~gyrocompass_sim.ros.pipeline.CompassPipeline` the live node uses, and the pipeline is ticked
+at ``rate_hz`` on the bag's clock: ticks fall on the grid k/rate_hz of bag time, and a message logged at
+the same instant as a tick is taken before the tick. The output bag holds the input topics (raw CDR,
+as recorded) and every topic the live node would have published, logged at the tick time. Same bag,
+same configuration, same seed: the same output, bit for bit.
+
+A live node receives each message some transport latency after it was logged, and its timer does not
+fall on the same grid: its outputs differ from a replay by that timing only (see the tests for the
+measured tolerance).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..ros.pipeline import (
+    INPUT_FIX,
+    INPUT_ODOM,
+    INPUT_VEL,
+    TOPIC_DEVIATION,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_HEADING,
+    TOPIC_TRUE,
+    CompassPipeline,
+    PipelineConfig,
+)
+from .bagio import BagError, BagWriter, bag_info, deserialize, fully_qualified, read_bag
+
+OUTPUT_TYPES = {
+    TOPIC_HEADING: "sensor_msgs/msg/Imu",
+    TOPIC_DEVIATION: "geometry_msgs/msg/Vector3Stamped",
+    TOPIC_TRUE: "sensor_msgs/msg/Imu",
+    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+INPUT_TYPES = {
+    INPUT_FIX: "sensor_msgs/msg/NavSatFix",
+    INPUT_VEL: "geometry_msgs/msg/TwistStamped",
+    INPUT_ODOM: "nav_msgs/msg/Odometry",
+}
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class ReplayStats:
+    """What a replay did: input messages read, ticks run, output messages written, bag span [s]."""
+
+    inputs: int
+    ticks: int
+    outputs: int
+    duration_s: float
+    rejected: int
+
+
+def replay(
+    bag: str | Path,
+    output: str | Path,
+    config: PipelineConfig,
+    *,
+    fix_topic: str = "fix",
+    vel_topic: str = "vel",
+    odom_topic: str = "odom",
+    copy_inputs: bool = True,
+    diagnostics_period_s: float = 0.0,
+    progress: Callable[[float], None] | None = None,
+) -> ReplayStats:
+    """Replay ``bag`` through the compass pipeline configured by ``config`` into the new bag ``output``.
+
+    ``config.velocity_source`` selects TwistStamped (``vel``) or Odometry (``odom``) input.
+    ``diagnostics_period_s`` > 0 keeps one ``diagnostics`` message per period (smaller bags). Raises
+    :class:`BagError` if the bag lacks the input topics or they have other types.
+    """
+    info = bag_info(bag)
+    source_topic = vel_topic if config.velocity_source == INPUT_VEL else odom_topic
+    wanted = {fully_qualified(fix_topic): INPUT_FIX, fully_qualified(source_topic): config.velocity_source}
+    for topic, kind in wanted.items():
+        topic_info = info.topic(topic)
+        if topic_info.msgtype != INPUT_TYPES[kind]:
+            raise BagError(
+                f"{bag}: topic {topic} has type {topic_info.msgtype}, expected {INPUT_TYPES[kind]}"
+            )
+    pipeline = CompassPipeline(config)
+    period_ns = int(round(NS / config.rate_hz))
+    start_ns, end_ns = info.start_ns, info.end_ns
+    next_tick = -(-start_ns // period_ns) * period_ns  # first grid point at or after the first message
+    inputs = ticks = outputs = 0
+    span = max(1, end_ns - start_ns)
+    diagnostics_period_ns = int(round(diagnostics_period_s * NS))
+    last_diagnostics: int | None = None
+
+    with BagWriter(output) as writer:
+        for topic, kind in wanted.items():
+            writer.add_topic(topic, INPUT_TYPES[kind])
+        for name, msgtype in OUTPUT_TYPES.items():
+            writer.add_topic(name, msgtype)
+
+        def run_ticks(until_ns: int, inclusive: bool) -> None:
+            nonlocal next_tick, ticks, outputs, last_diagnostics
+            while next_tick < until_ns or (inclusive and next_tick == until_ns):
+                for out_topic, message in pipeline.tick(next_tick):
+                    if out_topic == TOPIC_DIAGNOSTICS and diagnostics_period_ns:
+                        if (
+                            last_diagnostics is not None
+                            and next_tick - last_diagnostics < diagnostics_period_ns
+                        ):
+                            continue
+                        last_diagnostics = next_tick
+                    writer.write_message(out_topic, next_tick, message)
+                    outputs += 1
+                ticks += 1
+                next_tick += period_ns
+
+        for message in read_bag(bag, topics=list(wanted)):
+            run_ticks(message.timestamp_ns, inclusive=False)
+            kind = wanted[fully_qualified(message.topic)]
+            msg = deserialize(message)
+            if kind == INPUT_FIX:
+                pipeline.on_fix(msg, message.timestamp_ns)
+            elif kind == INPUT_VEL:
+                pipeline.on_vel(msg, message.timestamp_ns)
+            else:
+                pipeline.on_odom(msg, message.timestamp_ns)
+            if copy_inputs:
+                writer.write(message.topic, message.timestamp_ns, message.data)
+            inputs += 1
+            if progress is not None and inputs % 500 == 0:
+                progress((message.timestamp_ns - start_ns) / span)
+        run_ticks(end_ns, inclusive=True)
+    if progress is not None:
+        progress(1.0)
+    rejected = sum(pipeline._rejected.values())  # noqa: SLF001 - counters shown in diagnostics too
+    return ReplayStats(inputs, ticks, outputs, (end_ns - start_ns) / NS, rejected)
