@@ -7,6 +7,7 @@ naming the input.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
@@ -20,12 +21,13 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_core
 
     cli_core.add_subcommands(sub)
-    try:  # bag record/play/replay/compare live in their own module
-        from .bag import commands as bag_commands
-    except ImportError:  # pragma: no cover - module not present
-        bag_commands = None
-    if bag_commands is not None:
-        bag_commands.add_subcommands(sub)
+    # Bag commands need the ROS message packages; without them the core commands still work.
+    for module in ("commands", "offline_commands"):
+        try:
+            bag_module = importlib.import_module(f".bag.{module}", __package__)
+        except ImportError:  # pragma: no cover - ROS wheels not installed
+            continue
+        bag_module.add_subcommands(sub)
     return parser
 
 

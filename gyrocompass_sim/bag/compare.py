@@ -328,7 +328,8 @@ def check_fixed_foundation(rec: Recording, params: CompassParameters, report: Re
                 tol,
                 bool(error <= tol),
                 "relative",
-                f"measured period {2 * math.pi / nearest / 60:.3f} min, theory {2 * math.pi / theory / 60:.3f} min",
+                f"measured period {2 * math.pi / nearest / 60:.3f} min, "
+                f"theory {2 * math.pi / theory / 60:.3f} min",
             )
         )
     report.series["free"] = {"t": rec.dev_t, "x1": rec.ballistic}

@@ -1,0 +1,174 @@
+"""Subcommands ``replay``, ``compare`` and ``generate`` of ``gyrocompass-sim`` (offline bag work)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..core.params import ParameterError, check_range
+from ..progress import Progress
+from .bagio import BagError
+
+
+def _node_parameters(path: str | None, overrides: dict[str, object]) -> dict[str, object]:
+    """Node parameters from a ROS parameter file (``gyrocompass_node: ros__parameters:``) plus overrides."""
+    values: dict[str, object] = {}
+    if path:
+        import yaml
+
+        with open(path, encoding="utf-8") as stream:
+            document = yaml.safe_load(stream) or {}
+        for node in document.values():
+            if isinstance(node, dict) and "ros__parameters" in node:
+                values.update(node["ros__parameters"])
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    values.pop("use_sim_time", None)
+    return values
+
+
+def _compass_overrides(args: argparse.Namespace) -> dict[str, object]:
+    return {
+        "compass": args.compass,
+        "design_latitude_deg": args.design_latitude_deg,
+        "rate_hz": args.rate_hz,
+        "start": args.start,
+        "seed": args.seed,
+        "torque_psd": None if args.torque_psd is None else [0.0, 0.0, float(args.torque_psd), 0.0],
+        "velocity_source": args.velocity_source,
+    }
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Run the compass model over a bag's recorded ship motion into a new bag."""
+    from ..ros.pipeline import PipelineConfig
+    from .replay import replay
+
+    config = PipelineConfig.from_mapping(_node_parameters(args.params_file, _compass_overrides(args)))
+    try:
+        with Progress("replay", sys.stderr) as progress:
+            stats = replay(
+                args.bag,
+                args.output,
+                config,
+                fix_topic=args.fix_topic,
+                vel_topic=args.vel_topic,
+                odom_topic=args.odom_topic,
+                progress=progress.update,
+            )
+    except BagError as error:
+        raise ParameterError(str(error)) from None
+    print(
+        f"replayed {stats.inputs} input messages, {stats.duration_s:.1f} s of bag time: "
+        f"{stats.ticks} ticks, {stats.outputs} output messages -> {args.output}"
+    )
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Compare a recording (or a set of random-torque recordings) with theory; exit 1 if a check fails."""
+    from .compare import compare, write_report
+
+    try:
+        report = compare(
+            args.bags,
+            compass=args.compass,
+            torque_psd_z=args.torque_psd or 0.0,
+            fix_topic=args.fix_topic,
+            vel_topic=args.vel_topic,
+        )
+    except BagError as error:
+        raise ParameterError(str(error)) from None
+    path = write_report(report, args.report)
+    print(f"{report.kind}: {'PASSED' if report.passed else 'FAILED'} ({len(report.checks)} checks)")
+    for check in report.checks:
+        result = "info" if check.passed is None else ("pass" if check.passed else "FAIL")
+        tolerance = "" if check.tolerance is None else f" (tolerance {check.tolerance:.3g})"
+        print(f"  {result:4s}  {check.name}: {check.value:.4g} {check.unit}{tolerance}")
+    print(f"report: {path}")
+    return 0 if report.passed else 1
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """Write a bag with a scenario's inputs and the compass node's outputs (how bags/ is made)."""
+    from .generate import generate
+
+    ship = {
+        "scenario": args.scenario,
+        "latitude_deg": check_range("--latitude-deg", args.latitude_deg, -85.0, 85.0),
+        "speed_mps": check_range("--speed", args.speed, 0.0, 100.0),
+        "course_deg": args.initial_course_deg,
+        "turn_rate_rad_s": args.turn_rate,
+    }
+    compass = _node_parameters(args.params_file, _compass_overrides(args))
+    compass.setdefault("publish_true_heading", False)
+    duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
+    rate = check_range("--input-rate-hz", args.input_rate_hz, 0.0, 1000.0, low_open=True, unit=" Hz")
+    try:
+        with Progress("generate", sys.stderr) as progress:
+            stats = generate(
+                args.output,
+                ship,
+                compass,
+                duration,
+                rate,
+                diagnostics_period_s=args.diagnostics_period_s,
+                progress=progress.update,
+            )
+    except BagError as error:
+        raise ParameterError(str(error)) from None
+    print(
+        f"wrote {args.output}: {stats.inputs} input and {stats.outputs} output messages, "
+        f"{stats.duration_s:.0f} s"
+    )
+    return 0
+
+
+def _add_node_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--params-file", default=None, help="gyrocompass_node parameter file (YAML)")
+    p.add_argument("--compass", default=None, help="roitenberg1964 | space | YAML (node parameter compass)")
+    p.add_argument(
+        "--design-latitude-deg", type=float, default=None, help="node parameter design_latitude_deg"
+    )
+    p.add_argument(
+        "--rate-hz", type=float, default=None, help="compass output rate [Hz] (node parameter rate_hz)"
+    )
+    p.add_argument("--start", choices=("steady", "zero"), default=None, help="node parameter start")
+    p.add_argument("--seed", type=int, default=None, help="random-torque seed")
+    p.add_argument("--torque-psd", type=float, default=None, help="white-noise M_z intensity [N²·m²·s]")
+    p.add_argument("--velocity-source", choices=("vel", "odom"), default=None)
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register ``replay``, ``compare`` and ``generate``."""
+    p = sub.add_parser("replay", help="run the compass model over a bag's ship motion, as fast as possible")
+    p.add_argument("bag", help="input bag (rosbag2 folder or .mcap) with NavSatFix + TwistStamped/Odometry")
+    p.add_argument("--output", required=True, help="output bag folder (must not exist)")
+    p.add_argument("--fix-topic", default="fix")
+    p.add_argument("--vel-topic", default="vel")
+    p.add_argument("--odom-topic", default="odom")
+    _add_node_options(p)
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser(
+        "compare", help="compare a recording with the analytic results; exit 1 on a failed check"
+    )
+    p.add_argument("bags", nargs="+", help="one bag, or several random-torque bags with the same inputs")
+    p.add_argument("--report", required=True, help="folder for report.md, summary.json and plots")
+    p.add_argument("--compass", default=None, help="override the compass named in the diagnostics")
+    p.add_argument("--torque-psd", type=float, default=None, help="M_z intensity of a random-torque set")
+    p.add_argument("--fix-topic", default="fix")
+    p.add_argument("--vel-topic", default="vel")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("generate", help="write a bag of a scenario's inputs and the node's outputs")
+    p.add_argument("--output", required=True, help="bag folder (must not exist)")
+    p.add_argument("--scenario", default="circulation", choices=("circulation", "steady"))
+    p.add_argument("--latitude-deg", type=float, default=60.0)
+    p.add_argument("--speed", type=float, default=15.0, help="[m/s]")
+    p.add_argument("--initial-course-deg", type=float, default=90.0)
+    p.add_argument("--turn-rate", type=float, default=0.01745, help="[rad/s]")
+    p.add_argument("--duration", type=float, default=1800.0, help="[s]")
+    p.add_argument("--input-rate-hz", type=float, default=10.0, help="fix/vel rate [Hz]")
+    p.add_argument("--diagnostics-period-s", type=float, default=0.0, help="keep one diagnostics per period")
+    _add_node_options(p)
+    p.set_defaults(func=cmd_generate)
