@@ -123,7 +123,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--rates", type=float, nargs="+", default=[100, 300, 1000, 3000, 10000])
+    parser.add_argument("--rates", type=float, nargs="+", default=[100, 1000, 3000, 5000, 8000, 10000])
     parser.add_argument("--seconds", type=float, default=2.0, help="publishing time per run, s")
     parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args()
@@ -148,7 +148,7 @@ def main() -> int:
     for kind, table in results.items():
         clean = [rate for rate, (lost, _, _) in table.items() if lost == 0]
         best = max(clean) if clean else None
-        print(f"{kind}: highest rate with zero median loss: {best if best is not None else 'none'} Hz")
+        print(f"{kind}: highest rate with zero median loss: {f'{best:g} Hz' if best is not None else 'none'}")
     node.destroy_node()
     rclpy.shutdown(context=context)
     return 0

@@ -29,7 +29,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, NamedTuple
 
-from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Qos, QosDurability
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
@@ -427,7 +427,7 @@ class BagReader:
         try:
             reader = AnyReader([source])
             reader.open()
-        except (AnyReaderError, OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as error:
+        except Exception as error:  # rosbags: AnyReaderError, or KeyError/TypeError etc. on odd metadata
             if has_metadata:
                 detail = _one_line(error)
                 if "magic" in detail or "runcated" in detail:
@@ -509,11 +509,7 @@ class BagReader:
         try:
             for connection, timestamp, data in reader.messages(connections=connections):
                 yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
-        except (AnyReaderError, OSError, ValueError, KeyError, IndexError) as error:
-            raise BagCorruptError(f"{self.path}: corrupt bag: {_one_line(error)}") from None
-        except Exception as error:  # rosbags' ReaderError of the storage layer
-            if type(error).__name__ != "ReaderError":
-                raise
+        except Exception as error:  # any failure inside rosbags here means damaged data
             raise BagCorruptError(f"{self.path}: corrupt bag: {_one_line(error)}") from None
 
     def close(self) -> None:
@@ -565,6 +561,8 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
 
 def _one_line(error: BaseException) -> str:
     text = " ".join(str(error).split())
+    if isinstance(error, (KeyError, TypeError, AttributeError, IndexError)):
+        text = f"{type(error).__name__}: {text}"  # bare 'version' says little
     return text or type(error).__name__
 
 
