@@ -120,7 +120,7 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
         while not (deviations and stamp_to_ns(deviations[-1].header.stamp) >= (last_state_s - 1.0) * NS):
             assert time.monotonic() < deadline, "the compass did not reach the end of the scenario"
             executor.spin_once(timeout_sec=0.05)
-        assert ship.wait(30) == 0  # exits cleanly after duration_s
+        assert ship.wait(30) == 0, (tmp_path / "ship.log").read_text()  # exits cleanly after duration_s
     finally:
         if ship is not None:
             stop(ship)
@@ -147,10 +147,16 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
                 (t, imu_heading(msg) - ref.heading_corrected[i], by_stamp[stamp].vector.y - ref.x[0, i])
             )
     rows = np.array(rows)
-    assert len(rows) > 0.9 * DURATION_S  # about one output per sim second
+    assert len(rows) > 0.9 * DURATION_S, len(rows)  # about one output per sim second
     t, d_heading, d_x1 = rows[:, 0], np.array([wrap_angle(v) for v in rows[:, 1]]), rows[:, 2]
     away = np.abs(t - TURN_START_S) > 4.0
+    report = (
+        f"max |d heading| away from the kink {np.abs(d_heading[away]).max() / ARCMIN:.3f}', "
+        f"max |d x1| away {np.abs(d_x1[away]).max() / ARCMIN:.3f}', "
+        f"overall {np.abs(d_x1).max() / ARCMIN:.3f}'; "
+        f"{len(rows)} outputs\n{(tmp_path / 'compass.log').read_text()[-2000:]}"
+    )
     assert np.abs(ref.x[0]).max() > 10 * ARCMIN
-    assert np.abs(d_heading[away]).max() < 0.2 * ARCMIN
-    assert np.abs(d_x1[away]).max() < 0.2 * ARCMIN
-    assert np.abs(d_x1).max() < 1.5 * ARCMIN
+    assert np.abs(d_heading[away]).max() < 0.2 * ARCMIN, report
+    assert np.abs(d_x1[away]).max() < 0.2 * ARCMIN, report
+    assert np.abs(d_x1).max() < 1.5 * ARCMIN, report
