@@ -18,7 +18,6 @@ import yaml
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_LOCALHOST_ONLY"] = "1"
-os.environ["ROS_DOMAIN_ID"] = "50"
 
 from gyrocompass_sim.bag import (  # noqa: E402
     BagCorruptError,
@@ -35,6 +34,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # n
 from geometry_msgs.msg import TwistStamped, Vector3Stamped  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _ros_domain(monkeypatch):
+    """Domain 50 for anything here that touches DDS (the CLI error paths), restored afterwards."""
+    monkeypatch.setenv("ROS_DOMAIN_ID", "50")
 
 
 def _stamp(msg, i: int, frame: str):

@@ -16,8 +16,7 @@ from pathlib import Path
 import pytest
 
 ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOCALHOST_ONLY": "1"}
-os.environ.update(ROS_ENV)
-os.environ["ROS_DOMAIN_ID"] = "51"
+os.environ.update(ROS_ENV)  # the domain is set per test (Graph), and restored afterwards
 
 rclpy = pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) not installed")
 from geometry_msgs.msg import TwistStamped  # noqa: E402
@@ -36,9 +35,9 @@ RATE_HZ = 100.0
 class Graph:
     """A test node in its own rclpy context on ``domain``, and the environment for child processes."""
 
-    def __init__(self, domain: int) -> None:
-        os.environ.update(ROS_ENV)
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
+    def __init__(self, domain: int, monkeypatch) -> None:
+        for key, value in {**ROS_ENV, "ROS_DOMAIN_ID": str(domain)}.items():
+            monkeypatch.setenv(key, value)
         self.env = {**os.environ, **ROS_ENV, "ROS_DOMAIN_ID": str(domain)}
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
@@ -50,8 +49,8 @@ class Graph:
 
 
 @pytest.fixture
-def graph(request):
-    g = Graph(request.param)
+def graph(request, monkeypatch):
+    g = Graph(request.param, monkeypatch)
     yield g
     g.close()
 
