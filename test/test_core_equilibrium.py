@@ -143,3 +143,15 @@ def test_earth_constants_are_overridable_and_validated():
     assert roitenberg1964(math.radians(60), earth=earth).earth.radius == 6_378_137.0
     with pytest.raises(ParameterError, match="earth.gravity"):
         EarthConstants(gravity=0.0)
+
+
+def test_steady_start_converges_all_round_a_circulation():
+    """The steady state exists on every course (§6); the solver must accept it (a regression: hybr
+    used to report failure on converged roots for ~1/4 of the courses)."""
+    lat = math.radians(60)
+    params = roitenberg1964(lat)
+    constants = ModelConstants.from_parameters(params)
+    for course in np.linspace(0.0, 2 * math.pi, 73):
+        motion = MotionInput(lat, 15 * math.sin(course), 15 * math.cos(course))
+        state = steady_start(motion, params)
+        assert np.max(np.abs(rates(state, motion, constants))) < 1e-14

@@ -130,8 +130,13 @@ def steady_start(motion: MotionInput, params: CompassParameters) -> tuple[float,
     def residual(x: np.ndarray) -> np.ndarray:
         return np.array(rates_from_frame(x[0], x[1], x[2], x[3], frame, constants)) / scale
 
-    solution = root(residual, guess, method="hybr", options={"xtol": 1e-14})
-    if not solution.success or np.max(np.abs(residual(solution.x))) * 1e-4 > 1e-12:
-        raise NoEquilibriumError(f"no steady state found for this motion: {solution.message}")
+    solution = root(residual, guess, method="hybr", options={"xtol": 1e-13})
+    # Accept the root on its residual: hybr may report a failure to make progress once it sits on
+    # a root to rounding. 1e-14 rad/s is ~1e-10 of the Earth rate.
+    worst = float(np.max(np.abs(residual(solution.x)))) * scale[0]
+    if not np.all(np.isfinite(solution.x)) or worst > 1e-14:
+        raise NoEquilibriumError(
+            f"no steady state found for this motion (residual {worst:.2e} rad/s): {solution.message}"
+        )
     alpha, beta, gamma, delta = (float(v) for v in solution.x)
     return wrap_angle(alpha), beta, gamma, delta
