@@ -51,10 +51,10 @@ TOLERANCES: dict[str, tuple[float, str]] = {
         "samples interpolated linearly; 2e-5 rad (4″) covers interpolation between samples in a 1°/s turn",
     ),
     "ballistic_relative": (
-        0.03,
-        "the node integrates RK4 on its fitted accelerations with the motion held over each tick; the "
-        "re-simulation uses a spline and DOP853: their difference stays within 3 % of the peak |x1| "
-        "(plus 2e-5 rad for runs where x1 is ~0)",
+        0.01,
+        "the node integrates RK4 on accelerations from its 4 s velocity fit with the motion held over each "
+        "tick; the re-simulation uses a spline and DOP853: their difference stays within 1 % of the peak "
+        "|x1| (measured 0.2 % in the paper's circulation at 1 Hz), plus the floor below",
     ),
     "ballistic_floor_rad": (2e-5, "absolute part of the ballistic-deviation tolerance"),
     "frequency_relative": (
@@ -64,8 +64,13 @@ TOLERANCES: dict[str, tuple[float, str]] = {
     ),
     "space_tilt_rad": (
         1e-6,
-        "(3.8) is exact for the inputs the model receives; what remains is the mismatch between the node's "
-        "fitted accelerations and its velocities, far below 1e-6 rad",
+        "(3.8): β and γ stay 0 for any manoeuvre; measured ≤ 3.3e-7 rad in the circulation",
+    ),
+    "space_alpha_rad": (
+        3e-5,
+        "(3.8) is exact for consistent inputs; the node's centred quadratic fit over T = 4 s passes a "
+        "turn at rate w with the gain 1 − (wT/2)²/10, so in the paper's 1°/s turn it sees 1.2e-4 too "
+        "little acceleration for its velocity, which leaves ~1e-5 rad in α − α*",
     ),
     "variance_sigmas": (
         3.0,
@@ -337,11 +342,11 @@ def check_fixed_foundation(rec: Recording, params: CompassParameters, report: Re
 
 def check_space(rec: Recording, report: Report) -> None:
     """(3.8): β = γ = 0 and α = α* for the space gyrocompass."""
-    tol = TOLERANCES["space_tilt_rad"][0]
-    for name, values in (
-        ("β", rec.diag["beta_rad"]),
-        ("γ", rec.diag["gamma_rad"]),
-        ("x1 = α − α*", rec.ballistic),
+    tilt, alpha = TOLERANCES["space_tilt_rad"][0], TOLERANCES["space_alpha_rad"][0]
+    for name, values, tol in (
+        ("β", rec.diag["beta_rad"], tilt),
+        ("γ", rec.diag["gamma_rad"], tilt),
+        ("x1 = α − α*", rec.ballistic, alpha),
     ):
         value = float(np.max(np.abs(values))) if values.size else float("nan")
         report.checks.append(Check(f"space gyrocompass max |{name}| (3.8)", value, tol, value <= tol, "rad"))
