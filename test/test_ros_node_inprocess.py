@@ -36,6 +36,11 @@ NS = 1_000_000_000
 LAT = math.radians(60.0)
 PARAMS = resolve("roitenberg1964", math.radians(60.0))
 DELAY_NS = 2_500_000_000  # accel_window_s / 2 + input_latency_s (defaults 4 s, 0.5 s)
+HALF_WINDOW_NS = 2_000_000_000  # accel_window_s / 2
+# Start policy: the first state time (tick − DELAY) lies at least half a fit window after the first
+# velocity sample. Inputs and ticks at 10 Hz from t0: the first output comes from the tick at
+# t0 + 4.5 s (k = 45), stamped t0 + 2 s.
+FIRST_TICK = (HALF_WINDOW_NS + DELAY_NS) // (NS // 10)
 
 
 @pytest.fixture(scope="module")
@@ -108,8 +113,10 @@ def test_in_process_heading_alpha_star_yaw_and_covariance(context, course_deg, c
     h = Harness(context, correction=correction, frame_id="gyro_link", rate_hz=10.0)
     try:
         t0 = 5_000 * NS
-        for k in range(40):
-            h.step(t0 + k * NS // 10, ve, vn)
+        for k in range(FIRST_TICK + 25):
+            h.step(t0 + k * NS // 10, ve, vn, expect_tick=k >= FIRST_TICK)
+            if k < FIRST_TICK:
+                assert h.compass.pipeline.latest is None  # still filling the fit window
     finally:
         h.close()
     # Constant motion (the fix is constant, so the latitude extrapolated to the state time is too):
@@ -137,7 +144,9 @@ def test_in_process_heading_alpha_star_yaw_and_covariance(context, course_deg, c
         assert dev.vector.y == pytest.approx(wrap_angle(alpha - alpha_star), abs=1e-8)
     assert abs(wrap_angle(imu_heading(h.got["heading/true"][-1]) - course)) < 1e-9
     stamps = [stamp_to_ns(m.header.stamp) for m in h.got["heading"]]
-    assert stamps == sorted(stamps) and stamps[-1] == t0 + 39 * NS // 10 - DELAY_NS
+    assert stamps == sorted(stamps) and stamps[-1] == t0 + (FIRST_TICK + 24) * NS // 10 - DELAY_NS
+    assert stamps[0] == t0 + FIRST_TICK * NS // 10 - DELAY_NS == t0 + HALF_WINDOW_NS
+    assert len(stamps) == 25
 
 
 def test_in_process_parameters_rejected_with_reason_through_the_service(context):
@@ -176,9 +185,10 @@ def test_in_process_stale_inputs_then_clock_jump_back(context):
     ve, vn = 10.0, 0.0
     try:
         t0 = 9_000 * NS
-        for k in range(30):
-            h.step(t0 + k * NS // 10, ve, vn)
-        for k in range(30, 60):  # inputs stop, the clock goes on
+        n_in = FIRST_TICK + 5
+        for k in range(n_in):
+            h.step(t0 + k * NS // 10, ve, vn, expect_tick=k >= FIRST_TICK)
+        for k in range(n_in, n_in + 30):  # inputs stop, the clock goes on
             h.step(t0 + k * NS // 10)
         h.wait_for(lambda: h.got["diagnostics"] and h.got["diagnostics"][-1].status[0].level == b"\x03")
         stale = h.got["diagnostics"][-1].status[0]

@@ -62,6 +62,20 @@ PARAMS = resolve("roitenberg1964", math.radians(60.0))
 R = PARAMS.earth.radius
 ARCMIN = math.radians(1.0 / 60.0)
 DELAY_S = 2.5  # accel_window_s / 2 + input_latency_s with the defaults (4 s, 0.5 s)
+HALF_WINDOW_S = 2.0  # accel_window_s / 2 with the default 4 s
+
+
+def first_tick(tick_hz, first_sample_s=0.0, delay_s=DELAY_S, half_window_s=HALF_WINDOW_S):
+    """Index k of the first tick (at k / tick_hz s after T0) that produces an output, by the start policy:
+    the state time (tick − delay) must lie at least half a fit window after the first velocity sample
+    (the window centred on it is covered on both sides; the fit there is ready for every sampling
+    used here: ≥ 5 samples spanning ≥ 4 s)."""
+    return math.ceil((first_sample_s + half_window_s + delay_s) * tick_hz - 1e-9)
+
+
+def first_state_s(tick_hz, first_sample_s=0.0, delay_s=DELAY_S, half_window_s=HALF_WINDOW_S):
+    """The state time [s after T0] of the first output: that of :func:`first_tick`."""
+    return first_tick(tick_hz, first_sample_s, delay_s, half_window_s) / tick_hz - delay_s
 
 
 def feed(pipe, t_ns, lat, ve, vn, receive_ns=None):
@@ -125,11 +139,16 @@ def test_steady_course_heading_alpha_star_yaw_and_covariance_match_core(course_d
         topic(outputs, TOPIC_DEVIATION),
         topic(outputs, TOPIC_TRUE),
     )
-    assert len(headings) == len(devs) == len(trues) == 201
-    # The pipeline's first state time is T0 - DELAY_S, its latitude extrapolated back along v_N.
-    lat_start = LAT - speed * math.cos(course) * DELAY_S / R
-    ref = simulate(PARAMS, SteadyCourse(speed, course), lat_start, 20.0, 0.1, start="steady")
-    ts = stamps_s(headings) + DELAY_S
+    # Ticks 0..200 (10 Hz over 20 s); outputs from the first tick the start policy allows.
+    assert len(headings) == len(devs) == len(trues) == 201 - first_tick(10)
+    # The pipeline's first state time is t_first (T0 + 2 s), its latitude propagated along v_N from T0.
+    t_first = first_state_s(10)
+    assert stamps_s(headings)[0] == pytest.approx(t_first, abs=1e-9)
+    lat_start = LAT + speed * math.cos(course) * t_first / R
+    ref = simulate(
+        PARAMS, SteadyCourse(speed, course), lat_start, 20.0 - DELAY_S - t_first, 0.1, start="steady"
+    )
+    ts = stamps_s(headings) - t_first
     np.testing.assert_allclose(stamps_s(devs), stamps_s(headings))
     for msg, dev, true, t in zip(headings, devs, trues, ts, strict=True):
         i = sample(ref, t)
@@ -242,6 +261,44 @@ def test_circulation_matches_offline_simulation():
     assert np.abs(d_heading).max() < math.radians(0.3)
 
 
+@pytest.mark.parametrize("start", ["zero", "steady"])
+def test_start_in_a_turn_at_1hz_matches_simulate_from_the_same_state_time(start):
+    """The point of the start policy. The paper's circulation turning from the first sample on (15 m/s,
+    ψ0 = 90°, w = 0.01745 s⁻¹ at 60°), 1 Hz inputs, 1 Hz ticks. The compass is undamped: whatever
+    motion it starts on is never forgotten. Starting before the fit window is covered (state time
+    T0 − 2.5 s, as the pipeline used to, on an extrapolated or not-ready estimate) left a lasting
+    error of ~5e-4 rad (1.8') in x1 against a start on the true motion (measured 4.5e-4 at 30 min,
+    8e-4 peak). Now the first state time is T0 + 2.5 s (the first 1 Hz tick grid point ≥ first
+    sample + 2 s) and the pipeline must equal simulate() started there, in the same start mode.
+
+    Tolerance 3e-5 rad. The dominant difference is the centred quadratic fit of 5 samples in ±2 s: its
+    slope under-reads a turn's acceleration by ε = (w·1 s)²·Σk⁴/(6Σk²) = 0.57·(w·1 s)² = 1.7e-4
+    (k = −2..2). Integrated by the compass this is an inconsistent velocity of ε·v = 2.6 mm/s, i.e.
+    ε·v/(RU cos φ) ≈ 1.1e-5 rad of apparent velocity deviation (measured max 1.2e-5; feeding exact
+    motion with the acceleration scaled by 1 − ε reproduces it). Holding the motion at the midpoint
+    of each 1 s step adds ~1e-6 rad. 3e-5 is ~2.5x the measured difference and 1/15 of the old error.
+    """
+    w, v, psi0, duration = 0.01745, 15.0, math.pi / 2, 1200.0
+    pipe = CompassPipeline(PipelineConfig(start=start))
+    outputs = run_scenario(pipe, Circulation(v, psi0, w, start_time=0.0), duration, sample_hz=1, tick_hz=1)
+    devs = topic(outputs, TOPIC_DEVIATION)
+    t_first = first_state_s(1)
+    assert t_first == 2.5
+    ts = stamps_s(devs)
+    assert len(devs) == int(duration) + 1 - first_tick(1)
+    assert ts[0] == pytest.approx(t_first, abs=1e-9)
+    # The same motion from t_first: the circulation shifted in time, latitude by φ' = v_N/R from LAT.
+    lat_first = LAT + v / (R * w) * (math.sin(psi0) - math.sin(psi0 - w * t_first))
+    shifted = Circulation(v, psi0 - w * t_first, w, start_time=0.0)
+    ref = simulate(PARAMS, shifted, lat_first, ts[-1] - t_first, 0.5, start=start)
+    idx = np.rint((ts - t_first) * 2).astype(int)
+    np.testing.assert_allclose(ref.t[idx], ts - t_first, atol=1e-9)
+    x1 = np.array([d.vector.y for d in devs])
+    assert np.abs(ref.x[0]).max() > 2e-3  # a ballistic deviation of several arcmin to compare
+    assert np.abs(x1 - ref.x[0, idx]).max() < 3e-5
+    assert x1[0] == pytest.approx(ref.x[0, 0], abs=1e-9)  # the same start state
+
+
 def test_odom_source_gives_the_same_compass_as_vel():
     scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=10.0)
     by_vel = run_scenario(CompassPipeline(PipelineConfig()), scenario, 60.0, tick_hz=5)
@@ -250,7 +307,8 @@ def test_odom_source_gives_the_same_compass_as_vel():
     )
     hv, ho = topic(by_vel, TOPIC_HEADING), topic(by_odom, TOPIC_HEADING)
     dv, do = topic(by_vel, TOPIC_DEVIATION), topic(by_odom, TOPIC_DEVIATION)
-    assert len(hv) == len(ho) == 301
+    assert len(hv) == len(ho) == 301 - first_tick(5)
+    assert stamps_s(hv)[0] == stamps_s(ho)[0] == pytest.approx(first_state_s(5), abs=1e-9)
     for a, b, da, db in zip(hv, ho, dv, do, strict=True):
         # the same velocity reaches the compass: the same α = α* + x1
         assert da.vector.x + da.vector.y == pytest.approx(db.vector.x + db.vector.y, abs=1e-12)
@@ -366,8 +424,10 @@ def test_non_finite_fields_are_rejected_and_never_used(bad):
             out = pipe.tick(t)
             if pipe is dirty and k == 100:
                 diag = topic(out, TOPIC_DIAGNOSTICS)[0]
-            history[id(pipe)].append(pipe.latest.heading)
-    assert history[id(dirty)] == history[id(clean)]  # bad messages never used
+            history[id(pipe)].append(None if pipe.latest is None else pipe.latest.heading)
+    # bad messages never used: the same start tick and the same headings
+    assert history[id(dirty)] == history[id(clean)]
+    assert history[id(clean)].count(None) == first_tick(10)
     assert dirty.state == "degraded"
     array = diag
     values = diag_values(array)
@@ -389,10 +449,24 @@ def test_fix_without_status_is_invalid_until_a_valid_fix():
             assert diag_values(array)["state"] == "invalid"
             assert "fix status = -1" in array.status[0].message
             assert "no valid fix yet" in array.status[0].message
-    t = T0 + 30 * NS // 10
-    pipe.on_fix(fix_message(t, LAT), t)
-    pipe.on_vel(vel_message(t, 10.0, 0.0), t)
-    assert len(topic(pipe.tick(t), TOPIC_HEADING)) == 1
+    # A valid fix from 3 s on. The velocity samples since T0 were taken all along, so the start waits
+    # only for the policy (state time ≥ first velocity sample + window/2), not for a window after the fix.
+    k_first = first_tick(10)
+    assert k_first > 30
+    for k in range(30, k_first + 1):
+        t = T0 + k * NS // 10
+        pipe.on_fix(fix_message(t, LAT), t)
+        pipe.on_vel(vel_message(t, 10.0, 0.0), t)
+        out = pipe.tick(t)
+        headings = topic(out, TOPIC_HEADING)
+        if k < k_first:
+            assert headings == []
+            assert pipe.state == "invalid"
+            assert "filling the 4 s velocity fit window" in pipe.message
+            assert "no valid fix yet" not in pipe.message
+        else:
+            assert len(headings) == 1
+            assert stamps_s(headings)[0] == pytest.approx(first_state_s(10), abs=1e-9)
 
 
 def test_latitude_beyond_the_limit_is_rejected_and_the_last_valid_one_kept():
@@ -406,8 +480,10 @@ def test_latitude_beyond_the_limit_is_rejected_and_the_last_valid_one_kept():
             assert "85" in reason and "latitude" in reason
         clean.tick(t)
         dirty.tick(t)
-        assert dirty.latest.heading == clean.latest.heading
-        assert dirty.latest.latitude == clean.latest.latitude
+        assert (dirty.latest is None) == (clean.latest is None) == (k < first_tick(10))
+        if clean.latest is not None:
+            assert dirty.latest.heading == clean.latest.heading
+            assert dirty.latest.latitude == clean.latest.latitude
     assert dirty.state == "degraded"
 
 
@@ -423,7 +499,7 @@ def test_stamps_jumping_back_reset_the_estimator_and_the_node_keeps_running():
         if k == 210:
             values = diag_values(topic(out, TOPIC_DIAGNOSTICS)[0])
             assert values["estimator_resets"] == "1"
-    assert len(headings) == 400
+    assert len(headings) == 400 - first_tick(10)  # an output at every tick from the start on
     assert max(abs(wrap_angle(b - a)) for a, b in zip(headings, headings[1:], strict=False)) < 1e-6
 
 
@@ -466,7 +542,8 @@ def _deliver(scenario, seconds, burst_every, copies, latency_s):
             pending = []
         pipe.tick(tn)
         out = pipe.latest
-        rows.append(((out.stamp_ns - T0) / NS, out.heading, out.x1))
+        if out is not None:
+            rows.append(((out.stamp_ns - T0) / NS, out.heading, out.x1))
     return np.array(rows)
 
 
@@ -481,11 +558,13 @@ def test_duplicates_and_bursts_are_harmless():
     agrees to 0.05 arcmin."""
     scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=5.0)
     regular = _deliver(scenario, 60.0, 1, 1, 1.0)
-    assert len(regular) == 601
+    assert len(regular) == 601 - first_tick(10, delay_s=3.0)  # an output at every tick from the start on
+    assert regular[0, 0] == pytest.approx(first_state_s(10, delay_s=3.0), abs=1e-9)
     np.testing.assert_array_equal(_deliver(scenario, 60.0, 1, 2, 1.0), regular)
     np.testing.assert_allclose(_deliver(scenario, 60.0, 10, 1, 1.0), regular, rtol=0, atol=1e-6)
     regular, bursts = _deliver(scenario, 60.0, 1, 1, 0.5), _deliver(scenario, 60.0, 10, 1, 0.5)
-    np.testing.assert_array_equal(bursts[:, 0], regular[:, 0])
+    assert len(regular) == 601 - first_tick(10)
+    np.testing.assert_array_equal(bursts[:, 0], regular[:, 0])  # the same start and stamps
     away = np.abs(regular[:, 0] - 5.0) > 4.0
     d_heading = np.array([wrap_angle(v) for v in bursts[:, 1] - regular[:, 1]])
     d_x1 = bursts[:, 2] - regular[:, 2]
@@ -511,7 +590,7 @@ def test_gap_longer_than_the_window_refills_the_estimator_and_recovers():
         out = gappy.tick(tn)
         n_out += len(topic(out, TOPIC_HEADING))
         states.append(gappy.state)
-    assert n_out == 1201  # an output at every tick through the gap
+    assert n_out == 1201 - first_tick(10)  # an output at every tick from the start on, through the gap
     assert "degraded" in states[460:470]  # refilling the window after the gap
     assert states[-1] in ("settled", "settling")
     # The gap was bridged on the tangent line of the fit: the lasting error is well below 1°.

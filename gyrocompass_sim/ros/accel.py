@@ -97,6 +97,11 @@ class AccelerationEstimator:
         self._cache.clear()
 
     @property
+    def oldest_ns(self) -> int | None:
+        """Stamp of the oldest sample kept [ns], or None when empty."""
+        return self._samples[0][0] if self._samples else None
+
+    @property
     def newest_ns(self) -> int | None:
         """Stamp of the newest sample [ns], or None when empty."""
         return self._samples[-1][0] if self._samples else None

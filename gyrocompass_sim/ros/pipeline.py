@@ -18,7 +18,12 @@ validity/staleness state machine, correction mode) and **publishing** (``*_messa
 Policy, in short (SI and radians throughout):
 
 - The integration starts (from the ``start`` state of the core) at the first tick with a valid fix
-  and velocity; before that only diagnostics are produced (state ``invalid``).
+  and velocity whose state time (below) lies at least ``accel_window_s/2`` after the oldest velocity
+  sample kept, with the fit there ready: the start state then gets the velocity and acceleration of
+  a window covered on both sides. (The compass is undamped, so a start on an extrapolated or
+  not-ready estimate would leave a lasting error: ~5e-4 rad in x1 for 1 Hz inputs in a turn.)
+  With inputs from t0 and the defaults, the first output is stamped t0 + 2 s and comes at t0 + 4.5 s.
+  Before that only diagnostics are produced (state ``invalid``, "filling the ... window").
 - Each tick advances the state to the **state time** ``now − accel_window_s/2 − input_latency_s``
   (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.ros.accel`, with an
   allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
@@ -509,7 +514,7 @@ class CompassPipeline:
         state_time = now - self.delay_ns
         try:
             if self._stepper is None:
-                if fresh:
+                if fresh and self._window_filled(state_time):
                     self._start(state_time)
             else:
                 assert self._t_state is not None
@@ -537,12 +542,23 @@ class CompassPipeline:
             out.append((TOPIC_DIAGNOSTICS, self.diagnostics(now)))
         return out
 
+    def _window_filled(self, state_time: int) -> bool:
+        """True when the velocity fit at ``state_time`` is ready and its window is covered by samples on
+        both sides: the start state then gets a consistent velocity and acceleration (an estimate
+        extrapolated before the first sample would leave a lasting, undamped heading error)."""
+        oldest = self.estimator.oldest_ns
+        if oldest is None or oldest > state_time - int(self.config.accel_window_s * NS) // 2:
+            return False
+        return self._velocity(state_time, True).ready
+
     def _waiting_message(self, now: int) -> str:
         parts = []
         if self._fix is None:
             parts.append("no valid fix yet")
         if self._held is None:
             parts.append(f"no valid {self.config.velocity_source} yet")
+        if not parts and self._fresh(now):
+            parts.append(f"filling the {self.config.accel_window_s:g} s velocity fit window")
         if not parts:
             parts.append("inputs stale")
         reasons = [f"{k}: {v[1]}" for k, v in sorted(self._last_reject.items()) if now - v[0] <= 10 * NS]
