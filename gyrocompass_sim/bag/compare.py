@@ -42,6 +42,8 @@ from ..core.recorded import RecordedMotion
 from .bagio import BagError, bag_info, deserialize, fully_qualified, read_bag
 
 NS = 1_000_000_000
+FLAGGED_VARIANCE = 1e3
+"""A heading variance at or above this [rad²] marks an output the node flagged (stale/invalid inputs)."""
 ARCMIN = 60.0 * 180.0 / math.pi
 
 TOLERANCES: dict[str, tuple[float, str]] = {
@@ -97,6 +99,8 @@ class Recording:
     diag_t: np.ndarray
     diag: dict[str, np.ndarray]
     meta: dict[str, str]
+    flagged: int = 0
+    """Outputs the node flagged invalid (heading variance ≥ FLAGGED_VARIANCE), left out of the checks."""
 
     @property
     def speed_max(self) -> float:
@@ -116,12 +120,13 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
         fully_qualified(vel_topic): "geometry_msgs/msg/TwistStamped",
         "/heading/deviation": "geometry_msgs/msg/Vector3Stamped",
         "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+        "/heading": "sensor_msgs/msg/Imu",
     }
     for topic, msgtype in expected.items():
         actual = info.topic(topic).msgtype
         if actual != msgtype:
             raise BagError(f"{path}: topic {topic} has type {actual}, expected {msgtype}")
-    fix, vel, dev, diag_rows = [], [], [], []
+    fix, vel, dev, diag_rows, flagged = [], [], [], [], set()
     meta: dict[str, str] = {}
     for message in read_bag(path, topics=list(expected)):
         msg = deserialize(message)
@@ -133,6 +138,9 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
             vel.append((_stamp(msg), msg.twist.linear.x, msg.twist.linear.y))
         elif topic == "/heading/deviation":
             dev.append((_stamp(msg), msg.vector.x, msg.vector.y, msg.vector.z))
+        elif topic == "/heading":
+            if not msg.orientation_covariance[8] < FLAGGED_VARIANCE:
+                flagged.add(_stamp(msg))
         else:
             for status in msg.status:
                 values = {kv.key: kv.value for kv in status.values}
@@ -146,7 +154,11 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
         raise BagError(
             f"{path}: too few compass messages (deviation {len(dev)}, vel {len(vel)}, fix {len(fix)})"
         )
-    fix_a, vel_a, dev_a = np.array(fix), np.array(vel), np.array(dev)
+    fix_a, vel_a = np.array(fix), np.array(vel)
+    dev_all = len(dev)
+    dev_a = np.array([row for row in dev if row[0] not in flagged])
+    if len(dev_a) < 4:
+        raise BagError(f"{path}: fewer than 4 valid compass outputs ({dev_all} in all, the rest flagged)")
     keys = ("alpha_rad", "beta_rad", "gamma_rad", "delta_rad", "delta_star_rad", "alpha_star_rad")
     diag = {k: np.array([float(v[k]) for _, v in diag_rows]) for k in keys}
     return Recording(
@@ -163,6 +175,7 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
         diag_t=np.array([t for t, _ in diag_rows]),
         diag=diag,
         meta=meta,
+        flagged=dev_all - len(dev_a),
     )
 
 
@@ -415,6 +428,10 @@ def compare(
     else:
         kind = "under way"
     report = Report([str(rec.path)], kind)
+    if rec.flagged:
+        report.checks.append(
+            Check("outputs flagged invalid by the node (left out)", rec.flagged, None, None, "messages")
+        )
     check_velocity_deviation(rec, params, report)
     if kind == "fixed foundation":
         check_fixed_foundation(rec, params, report)

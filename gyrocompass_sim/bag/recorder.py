@@ -96,13 +96,24 @@ class BagRecorder(Node):
         self.subscribed: dict[str, str] = {}
         self.received = 0
         self._raw_subs: list[Any] = []
+        self._before_clock: list[tuple[str, bytes]] = []
         self.discover()
         self._timer = self.create_timer(0.1, self._tick)
 
     def _tick(self) -> None:
         if self.pending or self.all_topics:
             self.discover()
+        if self._before_clock:
+            now = self.get_clock().now().nanoseconds
+            if now:
+                self.write_held(now)
         self.writer.flush_if_due()
+
+    def write_held(self, timestamp_ns: int) -> None:
+        """Write the messages received before the first /clock (sim time) at ``timestamp_ns``."""
+        held, self._before_clock = self._before_clock, []
+        for name, data in held:
+            self.writer.write(name, timestamp_ns, data)
 
     def discover(self) -> None:
         """Subscribe to every wanted topic whose type is known (given, or offered by a publisher)."""
@@ -151,7 +162,12 @@ class BagRecorder(Node):
         if self.use_sim_time:
 
             def callback(data: bytes, info: dict[str, Any]) -> None:
-                write(name, clock.now().nanoseconds, data)
+                now = clock.now().nanoseconds
+                if now == 0:  # no /clock yet: hold, and log at the first clock time (not at 0)
+                    self._before_clock.append((name, data))
+                else:
+                    self.write_held(now)
+                    write(name, now, data)
                 self.received += 1
 
         else:
@@ -259,6 +275,7 @@ def record(
                     next_report = now + 0.5
             if stop.reason != "count":
                 _drain(executor, node)
+            node.write_held(node.get_clock().now().nanoseconds)  # at 0 if /clock never came
             stats.elapsed_s = time.monotonic() - start
             stats.stopped_by = stop.reason
             executor.remove_node(node)

@@ -5,7 +5,9 @@ The recorded inputs (NavSatFix + TwistStamped, or Odometry) are fed, in log-time
 at ``rate_hz`` on the bag's clock: ticks fall on the grid k/rate_hz of bag time, and a message logged at
 the same instant as a tick is taken before the tick. The output bag holds the input topics (raw CDR,
 as recorded) and every topic the live node would have published, logged at the tick time. Same bag,
-same configuration, same seed: the same output, bit for bit.
+same configuration, same seed: the same output, bit for bit. Ticking starts at the first input
+message; a silence in the inputs longer than a minute (e.g. messages logged at 0 before a sim clock
+started) is skipped as a jump of the clock instead of being ticked through.
 
 A live node receives each message some transport latency after it was logged, and its timer does not
 fall on the same grid: its outputs differ from a replay by that timing only (see the tests for the
@@ -14,6 +16,7 @@ measured tolerance).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,17 +46,21 @@ INPUT_TYPES = {
     INPUT_ODOM: "nav_msgs/msg/Odometry",
 }
 NS = 1_000_000_000
+GAP_S = 60.0
+"""Silences in the inputs longer than max(GAP_S, 10·input_timeout_s) are skipped (a clock jump)."""
 
 
 @dataclass(frozen=True)
 class ReplayStats:
-    """What a replay did: input messages read, ticks run, output messages written, bag span [s]."""
+    """What a replay did: input messages read, ticks run, output messages written, span of the inputs
+    [s], inputs rejected by the pipeline, silences longer than the gap limit skipped."""
 
     inputs: int
     ticks: int
     outputs: int
     duration_s: float
     rejected: int
+    skipped_gaps: int = 0
 
 
 def replay(
@@ -85,9 +92,15 @@ def replay(
             )
     pipeline = CompassPipeline(config)
     period_ns = int(round(NS / config.rate_hz))
-    start_ns, end_ns = info.start_ns, info.end_ns
-    next_tick = -(-start_ns // period_ns) * period_ns  # first grid point at or after the first message
-    inputs = ticks = outputs = 0
+    end_ns = info.end_ns
+    messages = read_bag(bag, topics=list(wanted))
+    first = next(messages, None)
+    if first is None:
+        raise BagError(f"{bag}: no messages on {', '.join(wanted)}")
+    start_ns = first.timestamp_ns
+    next_tick = -(-start_ns // period_ns) * period_ns  # first grid point at or after the first input
+    gap_ns = int(max(GAP_S, 10 * config.input_timeout_s) * NS)
+    inputs = ticks = outputs = skipped = 0
     span = max(1, end_ns - start_ns)
     diagnostics_period_ns = int(round(diagnostics_period_s * NS))
     last_diagnostics: int | None = None
@@ -114,7 +127,11 @@ def replay(
                 ticks += 1
                 next_tick += period_ns
 
-        for message in read_bag(bag, topics=list(wanted)):
+        for message in itertools.chain([first], messages):
+            if message.timestamp_ns - next_tick > gap_ns:  # a long silence: skip it, as a clock jump
+                run_ticks(next_tick + gap_ns, inclusive=False)
+                next_tick = message.timestamp_ns // period_ns * period_ns
+                skipped += 1
             run_ticks(message.timestamp_ns, inclusive=False)
             kind = wanted[fully_qualified(message.topic)]
             msg = deserialize(message)
@@ -133,4 +150,4 @@ def replay(
     if progress is not None:
         progress(1.0)
     rejected = sum(pipeline._rejected.values())  # noqa: SLF001 - counters shown in diagnostics too
-    return ReplayStats(inputs, ticks, outputs, (end_ns - start_ns) / NS, rejected)
+    return ReplayStats(inputs, ticks, outputs, (end_ns - start_ns) / NS, rejected, skipped)
