@@ -166,6 +166,7 @@ def test_in_process_parameters_rejected_with_reason_through_the_service(context)
             ("torque_psd", [0.0, 0.0, -1.0, 0.0], ["torque_psd[2]", "-1.0", "[0, 1]"]),
             ("nmea_rate_hz", 3, ["nmea_rate_hz", "3", "{1, 5, 10, 50}"]),
             ("compass", "missing.yaml", ["compass", "missing.yaml"]),
+            ("bag_path", "/tmp/elsewhere", ["read-only", "bag_path"]),  # set at start only
         ]
         for name, value, words in bad:
             result = set_one(name, value)

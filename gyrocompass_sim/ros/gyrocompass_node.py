@@ -6,11 +6,21 @@ Subscribes ``fix`` (sensor_msgs/NavSatFix) and ``vel`` (geometry_msgs/TwistStamp
 1 Hz, and optionally NMEA 0183 over UDP. All logic lives in :class:`~.pipeline.CompassPipeline`; this
 module only wires it to rclpy (parameters, timers, subscriptions, publishers). With
 ``use_sim_time:=true`` the node integrates ``/clock`` time.
+
+With ``bag_path`` set, the node records its inputs as received and every output it publishes into a new
+rosbag2 MCAP bag (:class:`~gyrocompass_sim.bag.bagio.BagWriter`), log time = the node clock (sim time
+under ``use_sim_time``). An existing path is refused at start (exit status 2). Pending messages are
+flushed to disk at least every second (wall clock), so a SIGKILL loses about one second at most;
+SIGINT and SIGTERM stop the node after the callback in progress and close the bag with every message.
+The node's part of ``diagnostics`` reports ticks, inputs received and their matched publishers, and
+the bag's message count and unflushed messages.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+from types import FrameType
 from typing import Any
 
 import rclpy
@@ -18,13 +28,16 @@ from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, NavSatFix
 
+from ..bag.bagio import BagError, BagWriter
 from ..core.params import ParameterError
 from . import nmea
 from .parameters import SPECS, ParameterSpec, PipelineConfig, validate_parameter
@@ -42,12 +55,16 @@ from .pipeline import (
 
 INPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 """Best effort matches both reliable and best-effort publishers (drivers use either)."""
+BAG_FLUSH_PERIOD_S = 1.0
+"""Wall-clock period of the bag flush timer (the bag's chunk interval is 1 s too)."""
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     """A ParameterDescriptor with description, allowed values and range; numbers accept int or float."""
     desc = ParameterDescriptor(
-        description=spec.description, additional_constraints=f"allowed: {spec.allowed}"
+        description=spec.description,
+        additional_constraints=f"allowed: {spec.allowed}",
+        read_only=spec.read_only,
     )
     default = spec.default
     if (
@@ -96,11 +113,18 @@ class GyrocompassNode(Node):
         self._ticks = 0
         self._late_ticks = 0
         self._last_tick_ns: int | None = None
+        self._received = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
+        self._bag: BagWriter | None = None
+        self._bag_error = ""
+        self._bag_timer = None
         self._apply(config, None)
+        if config.bag_path:
+            self._open_bag(config.bag_path)  # last: nothing is left open if the node fails before
         self._ready = True
         self.get_logger().info(
             f"compass {self.pipeline.params.name}, {config.rate_hz:g} Hz, correction {config.correction}, "
-            f"velocity from {config.velocity_source}, NMEA {config.nmea_udp or 'off'}"
+            f"velocity from {config.velocity_source}, NMEA {config.nmea_udp or 'off'}, "
+            f"bag {config.bag_path or 'off'}"
         )
 
     # -- parameters ----------------------------------------------------------------------------
@@ -164,19 +188,90 @@ class GyrocompassNode(Node):
             if config.nmea_udp:
                 self._nmea = nmea.UdpSender(config.nmea_udp)
                 self._nmea_timer = self.create_timer(1.0 / config.nmea_rate_hz, self._on_nmea)
+        self._add_bag_topics()
+
+    # -- bag -----------------------------------------------------------------------------------
+    def _open_bag(self, path: str) -> None:
+        """Create the bag (raises BagError, e.g. BagExistsError for an existing path) and its topics."""
+        bag = BagWriter(path)
+        bag.open()
+        self._bag = bag
+        try:
+            self._add_bag_topics()
+        except BagError:
+            self._close_bag()
+            raise
+        # Wall clock: the flush must happen while sim time stands still (no /clock) too.
+        self._bag_timer = self.create_timer(
+            BAG_FLUSH_PERIOD_S, self._flush_bag, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def _add_bag_topics(self) -> None:
+        """Declare the current inputs and outputs (resolved names, remappings applied) in the bag."""
+        if self._bag is None:
+            return
+        endpoints = [(s.topic_name, s.msg_type) for s in self._subscriptions_in]
+        endpoints += [(p.topic_name, p.msg_type) for p in self._output_pubs.values()]
+        for name, kind in endpoints:
+            self._bag.add_topic(name, _msgtype(kind))
+
+    def _record(self, topic: str, stamp_ns: int, msg: Any) -> None:
+        """Write one message to the bag; a failing bag is closed and reported, never a crash."""
+        if self._bag is None:
+            return
+        try:
+            self._bag.write_message(topic, stamp_ns, msg)
+        except (BagError, OSError) as error:
+            self._bag_error = str(error)
+            self.get_logger().error(f"bag recording stopped: {error}")
+            self._close_bag()
+
+    def _flush_bag(self) -> None:
+        if self._bag is None:
+            return
+        try:
+            self._bag.flush_if_due()
+        except (BagError, OSError) as error:
+            self._bag_error = str(error)
+            self.get_logger().error(f"bag recording stopped: {error}")
+            self._close_bag()
+
+    def _close_bag(self) -> None:
+        bag, self._bag = self._bag, None
+        if self._bag_timer is not None:
+            self.destroy_timer(self._bag_timer)
+            self._bag_timer = None
+        if bag is None:
+            return
+        try:
+            bag.close()
+        except BagError as error:
+            self._bag_error = str(error)
+            self.get_logger().error(str(error))
+            return
+        self.get_logger().info(f"bag {bag.path} closed: {bag.message_count} messages")
 
     # -- callbacks -----------------------------------------------------------------------------
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _on_input(self, source: str, msg: Any) -> int:
+        """Count and record an input as received; returns the receive time [ns, node clock]."""
+        now = self._now_ns()
+        self._received[source] += 1
+        if self._bag is not None:
+            sub = self._subscriptions_in[0 if source == INPUT_FIX else 1]
+            self._record(sub.topic_name, now, msg)
+        return now
+
     def _on_fix(self, msg: NavSatFix) -> None:
-        self.pipeline.on_fix(msg, self._now_ns())
+        self.pipeline.on_fix(msg, self._on_input(INPUT_FIX, msg))
 
     def _on_vel(self, msg: TwistStamped) -> None:
-        self.pipeline.on_vel(msg, self._now_ns())
+        self.pipeline.on_vel(msg, self._on_input(INPUT_VEL, msg))
 
     def _on_odom(self, msg: Odometry) -> None:
-        self.pipeline.on_odom(msg, self._now_ns())
+        self.pipeline.on_odom(msg, self._on_input(INPUT_ODOM, msg))
 
     def _on_tick(self) -> None:
         now = self._now_ns()
@@ -191,13 +286,25 @@ class GyrocompassNode(Node):
             publisher = self._output_pubs.get(topic)
             if publisher is not None:
                 publisher.publish(message)
+                self._record(publisher.topic_name, now, message)
 
     def _add_node_diagnostics(self, array: DiagnosticArray) -> None:
+        source = self.pipeline.config.velocity_source
         values = [
             KeyValue(key="ticks", value=str(self._ticks)),
             KeyValue(key="late_ticks", value=str(self._late_ticks)),
+            KeyValue(key="received_fix", value=str(self._received[INPUT_FIX])),
+            KeyValue(key=f"received_{source}", value=str(self._received[source])),
+            KeyValue(key="fix_publishers", value=str(self._subscriptions_in[0].get_publisher_count())),
+            KeyValue(key=f"{source}_publishers", value=str(self._subscriptions_in[1].get_publisher_count())),
             KeyValue(key="nmea_udp", value=self.pipeline.config.nmea_udp or "off"),
+            KeyValue(key="bag_path", value=self.pipeline.config.bag_path or "off"),
         ]
+        if self._bag is not None:
+            values.append(KeyValue(key="bag_messages", value=str(self._bag.message_count)))
+            values.append(KeyValue(key="bag_unflushed", value=str(self._bag.unflushed)))
+        if self._bag_error:
+            values.append(KeyValue(key="bag_error", value=self._bag_error))
         if self._nmea is not None:
             values.append(KeyValue(key="nmea_sent", value=str(self._nmea.sent)))
             values.append(KeyValue(key="nmea_errors", value=str(self._nmea.errors)))
@@ -213,30 +320,71 @@ class GyrocompassNode(Node):
             self._nmea.send(nmea.heading_sentences(out.heading, out.rate_of_turn, out.valid))
 
     def destroy_node(self) -> None:
-        """Close the UDP socket, then destroy the node."""
+        """Close the bag (every message written) and the UDP socket, then destroy the node."""
+        self._close_bag()
         if self._nmea is not None:
             self._nmea.close()
             self._nmea = None
         super().destroy_node()
 
 
+def _msgtype(kind: type) -> str:
+    """'pkg/msg/Type' of an rclpy message class (e.g. sensor_msgs.msg.Imu -> 'sensor_msgs/msg/Imu')."""
+    return f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM handlers that only set a flag (restored on exit).
+
+    rclpy's own handlers would shut the context down and re-raise KeyboardInterrupt at an arbitrary
+    point, possibly between publishing a message and writing it to the bag; with these the callback
+    in progress completes and the spin loop ends at its next turn.
+    """
+
+    def __init__(self) -> None:
+        self.reason = ""
+        self._previous: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: FrameType | None) -> None:
+        self.reason = signal.Signals(signum).name
+
+    def __enter__(self) -> _StopRequest:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+
+
 def main(args: list[str] | None = None) -> int:
-    """Entry point of the ``gyrocompass_node`` console script (ros2/examples idiom)."""
-    rclpy.init(args=args)
-    node = None
+    """Entry point of the ``gyrocompass_node`` console script: 0 after SIGINT/SIGTERM, 2 on a bad
+    parameter or bag path (one line on stderr)."""
     code = 0
-    try:
-        node = GyrocompassNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterError, ParameterException) as error:
-        print(f"gyrocompass_node: error: {error}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with _StopRequest() as stop:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        node = None
+        executor = None
+        try:
+            node = GyrocompassNode()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            while rclpy.ok() and not stop.reason:
+                executor.spin_once(timeout_sec=0.1)
+            if stop.reason:
+                node.get_logger().info(f"{stop.reason}: shutting down")
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except (ParameterError, ParameterException, BagError) as error:
+            print(f"gyrocompass_node: error: {error}", file=sys.stderr)
+            code = 2
+        finally:
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

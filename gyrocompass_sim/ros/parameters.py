@@ -29,6 +29,7 @@ class ParameterSpec:
     high: float | None = None
     choices: tuple[Any, ...] | None = None
     length: int | None = None  # for float arrays
+    read_only: bool = False  # settable at start only (parameter file, --ros-args -p)
 
     @property
     def allowed(self) -> str:
@@ -114,6 +115,13 @@ SPECS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         "cog_min_speed_mps", 0.5, "below this speed the course over ground is held [m/s]", 0.0, 10.0
+    ),
+    ParameterSpec(
+        "bag_path",
+        "",
+        "record the inputs as received and every output into this new rosbag2 MCAP bag folder "
+        "(log time = node clock); empty = off; an existing path is refused; set at start only",
+        read_only=True,
     ),
 )
 
@@ -207,6 +215,7 @@ class PipelineConfig:
     accel_fit_order: int = 2
     input_latency_s: float = 0.5
     cog_min_speed_mps: float = 0.5
+    bag_path: str = ""
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> PipelineConfig:
