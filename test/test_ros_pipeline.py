@@ -17,11 +17,13 @@ pytest.importorskip("rclpy")
 
 import numpy as np  # noqa: E402
 import pynmea2  # noqa: E402
+from scipy.linalg import expm  # noqa: E402
 
 from gyrocompass_sim.core import (  # noqa: E402
     Circulation,
     MotionInput,
     ParameterError,
+    RealTimeStepper,
     SteadyCourse,
     fixed_foundation,
     resolve,
@@ -29,6 +31,7 @@ from gyrocompass_sim.core import (  # noqa: E402
     steady_start,
     velocity_deviation,
     wrap_angle,
+    zero_start,
 )
 from gyrocompass_sim.ros import nmea  # noqa: E402
 from gyrocompass_sim.ros.accel import AccelerationEstimator  # noqa: E402
@@ -297,6 +300,45 @@ def test_start_in_a_turn_at_1hz_matches_simulate_from_the_same_state_time(start)
     assert np.abs(ref.x[0]).max() > 2e-3  # a ballistic deviation of several arcmin to compare
     assert np.abs(x1 - ref.x[0, idx]).max() < 3e-5
     assert x1[0] == pytest.approx(ref.x[0, 0], abs=1e-9)  # the same start state
+
+
+@pytest.mark.parametrize("start", ["steady", "zero"])
+def test_start_heading_error_gives_the_free_oscillation_at_rest(start):
+    """At rest at the design latitude the start is an exact equilibrium; a 0.5° switch-on misalignment
+    (start_heading_error_deg) sets the compass swinging. Inputs and ticks at 2 Hz, 20 min.
+
+    Expectations: (1) the core's RealTimeStepper from the same state (the core's start at the first
+    state time, α + 0.5°) stepped over the same 0.5 s steps with the motion at rest: the same
+    arithmetic, so agreement to 1e-12 rad checks the offset, the start time and that nothing perturbs
+    the motion at rest. (2) The linear theory of the fixed foundation (5.18): X(t) = exp(−f(0) t) X(0),
+    X = scale·x; it neglects second-order terms, O(x1) ≈ 1e-2 relative at most (measured 2.5e-6 rad
+    after 30 min): tolerance 1e-5 rad, 0.1 % of the 8.7e-3 rad amplitude.
+    """
+    offset = math.radians(0.5)
+    pipe = CompassPipeline(PipelineConfig(start=start, start_heading_error_deg=0.5))
+    outputs = run_scenario(pipe, SteadyCourse(0.0, 0.0), 1200.0, sample_hz=2, tick_hz=2)
+    devs = topic(outputs, TOPIC_DEVIATION)
+    ts = stamps_s(devs)
+    assert len(devs) == 2401 - first_tick(2) and ts[0] == pytest.approx(first_state_s(2), abs=1e-9)
+    x1 = np.array([d.vector.y for d in devs])
+    assert x1[0] == pytest.approx(offset, abs=1e-12)  # x1 starts at the misalignment
+    rest = MotionInput(LAT, 0.0, 0.0)
+    alpha, beta, gamma, delta = (steady_start if start == "steady" else zero_start)(rest, PARAMS)
+    assert (alpha, beta, gamma) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)  # (5.4): an equilibrium
+    stepper = RealTimeStepper(PARAMS, (alpha + offset, beta, gamma, delta))
+    ref = [stepper.state[0]] + [stepper.step(0.5, rest)[0] for _ in ts[1:]]
+    np.testing.assert_allclose(x1, ref, rtol=0, atol=1e-12)  # α* = 0 at rest
+    ff = fixed_foundation(LAT, PARAMS)
+    scale = np.array(ff.scale)
+    step = expm(-ff.system_matrix() * 0.5)  # X(t + 0.5 s) = step · X(t)
+    big_x, linear = scale * np.array([offset, 0.0, 0.0, 0.0]), []
+    for _ in ts:
+        linear.append(big_x[0] / scale[0])
+        big_x = step @ big_x
+    np.testing.assert_allclose(x1, linear, rtol=0, atol=1e-5)
+    # It swings (periods 15.8 and 84.5 min at 60°): from 0.5° down to < 0.05° after 20 min.
+    assert x1[-1] < 0.1 * offset
+    assert [d.vector.x for d in devs] == [0.0] * len(devs)  # α* = 0 at rest
 
 
 def test_odom_source_gives_the_same_compass_as_vel():
@@ -651,6 +693,8 @@ def test_parameters_are_rejected_with_name_value_and_range():
         ("max_step_s", 0.0, ["max_step_s", "0", "[0.001, 10]"]),
         ("correction", "bogus", ["correction", "bogus", "{auto, manual, off}"]),
         ("start", "warm", ["start", "warm", "{steady, zero}"]),
+        ("start_heading_error_deg", 200.0, ["start_heading_error_deg", "200", "[-180, 180]"]),
+        ("start_heading_error_deg", "1", ["start_heading_error_deg", "not a number"]),
         ("nmea_rate_hz", 7, ["nmea_rate_hz", "7", "{1, 5, 10, 50}"]),
         ("torque_psd", [0.0, 0.0, -1.0, 0.0], ["torque_psd[2]", "-1.0", "[0, 1]"]),
         ("torque_psd", [0.0, 0.0], ["torque_psd", "4 entries"]),

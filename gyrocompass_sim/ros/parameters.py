@@ -69,6 +69,13 @@ SPECS: tuple[ParameterSpec, ...] = (
         choices=("steady", "zero"),
     ),
     ParameterSpec(
+        "start_heading_error_deg",
+        0.0,
+        "switch-on misalignment added to alpha (so to x1) at the start state, whichever start [deg]",
+        -180.0,
+        180.0,
+    ),
+    ParameterSpec(
         "correction",
         "auto",
         "speed/latitude correction: auto (from inputs), manual (parameters), off (indicated heading)",
@@ -200,6 +207,7 @@ class PipelineConfig:
     torque_psd: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     seed: int = 0
     start: str = "steady"
+    start_heading_error_deg: float = 0.0
     correction: str = "auto"
     manual_speed_mps: float = 0.0
     manual_latitude_deg: float = 60.0
@@ -241,5 +249,13 @@ class PipelineConfig:
         return PipelineConfig.from_mapping(values)
 
 
-PHYSICS_FIELDS = ("compass", "design_latitude_deg", "max_step_s", "torque_psd", "seed", "start")
+PHYSICS_FIELDS = (
+    "compass",
+    "design_latitude_deg",
+    "max_step_s",
+    "torque_psd",
+    "seed",
+    "start",
+    "start_heading_error_deg",
+)
 """Changing any of these restarts the integration from the configured start."""

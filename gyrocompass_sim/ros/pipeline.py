@@ -17,7 +17,8 @@ validity/staleness state machine, correction mode) and **publishing** (``*_messa
 
 Policy, in short (SI and radians throughout):
 
-- The integration starts (from the ``start`` state of the core) at the first tick with a valid fix
+- The integration starts (from the ``start`` state of the core, α offset by ``start_heading_error_deg``:
+  a switch-on misalignment, e.g. for a free oscillation at rest) at the first tick with a valid fix
   and velocity whose state time (below) lies at least ``accel_window_s/2`` after the oldest velocity
   sample kept, with the fit there ready: the start state then gets the velocity and acceleration of
   a window covered on both sides. (The compass is undamped, so a start on an extrapolated or
@@ -481,7 +482,8 @@ class CompassPipeline:
         self._event(now, f"clock jumped back by {jump:.3f} s: estimator reset, integration continues")
 
     def _start(self, now: int) -> None:
-        """Start the integration at ``now`` (the state time) from the configured start."""
+        """Start the integration at ``now`` (the state time) from the configured start, with α offset by
+        ``start_heading_error_deg`` (a switch-on misalignment: x1 starts at that value)."""
         motion, _ = self._motion(now, True)
         start = steady_start if self.config.start == "steady" else zero_start
         try:
@@ -492,6 +494,8 @@ class CompassPipeline:
             # The core's steady-state solver can refuse a converged root (reported); fall back.
             state = zero_start(motion, self.params)
             self._event(now, f"steady start failed ({error}); zero start used")
+        alpha, beta, gamma, delta = state
+        state = (alpha + math.radians(self.config.start_heading_error_deg), beta, gamma, delta)
         self._stepper = RealTimeStepper(
             self.params,
             state,
@@ -701,6 +705,7 @@ class CompassPipeline:
             "compass": self.params.name,
             "epsilon_deg": f"{math.degrees(self.params.epsilon):.4f}",
             "start": self.config.start,
+            "start_heading_error_deg": f"{self.config.start_heading_error_deg:g}",
             "fix_age_s": age(self._fix_rx),
             f"{self.config.velocity_source}_age_s": age(self._vel_rx),
             "input_timeout_s": f"{self.config.input_timeout_s:g}",
