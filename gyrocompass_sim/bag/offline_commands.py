@@ -35,6 +35,8 @@ def _compass_overrides(args: argparse.Namespace) -> dict[str, object]:
         "seed": args.seed,
         "torque_psd": None if args.torque_psd is None else [0.0, 0.0, float(args.torque_psd), 0.0],
         "velocity_source": args.velocity_source,
+        "start_heading_error_deg": args.start_heading_error_deg,
+        "accel_window_s": args.accel_window_s,
     }
 
 
@@ -136,6 +138,10 @@ def _add_node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="random-torque seed")
     p.add_argument("--torque-psd", type=float, default=None, help="white-noise M_z intensity [N²·m²·s]")
     p.add_argument("--velocity-source", choices=("vel", "odom"), default=None)
+    p.add_argument(
+        "--start-heading-error-deg", type=float, default=None, help="switch-on misalignment added to α [deg]"
+    )
+    p.add_argument("--accel-window-s", type=float, default=None, help="velocity-fit window [s]")
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
@@ -162,7 +168,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("generate", help="write a bag of a scenario's inputs and the node's outputs")
     p.add_argument("--output", required=True, help="bag folder (must not exist)")
-    p.add_argument("--scenario", default="circulation", choices=("circulation", "steady"))
+    p.add_argument("--scenario", default="circulation", choices=("circulation", "steady"), help="ship motion")
     p.add_argument("--latitude-deg", type=float, default=60.0)
     p.add_argument("--speed", type=float, default=15.0, help="[m/s]")
     p.add_argument("--initial-course-deg", type=float, default=90.0)
