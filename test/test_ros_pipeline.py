@@ -719,6 +719,21 @@ def test_parameters_are_rejected_with_name_value_and_range():
         )
 
 
+def test_node_parameter_defaults_equal_the_pipeline_config_defaults():
+    """The live node declares SPECS; offline users (replay) build PipelineConfig: same names, same
+    defaults, so both run the same compass unless told otherwise (accel_fit_order once differed)."""
+    from dataclasses import fields
+
+    from gyrocompass_sim.ros.parameters import SPECS
+
+    config = PipelineConfig()
+    assert sorted(s.name for s in SPECS) == sorted(f.name for f in fields(PipelineConfig))
+    for spec in SPECS:
+        default = tuple(spec.default) if isinstance(spec.default, list) else spec.default
+        assert getattr(config, spec.name) == default, spec.name
+        assert validate_parameter(spec.name, spec.default) == spec.default
+
+
 def test_nmea_sentences_decode_with_verified_checksums():
     def xor(body):
         value = 0

@@ -116,8 +116,9 @@ SPECS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         "accel_fit_order",
-        1,
-        "polynomial order of the acceleration fit (1: lag window/2, 2: no lag)",
+        2,
+        "polynomial order of the centred velocity fit (2: exact in a steady turn; 1: velocity biased by "
+        "v''*T^2/24 in turns); no lag for either",
         choices=(1, 2),
     ),
     ParameterSpec(
