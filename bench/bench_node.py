@@ -7,14 +7,20 @@
 2. Sim time: a 30-minute circulation with ship_motion_node driving /clock, both nodes on sim time;
    the achieved speed-up = 1800 s / wall time until the compass has published the last state.
 
-Run: .venv/bin/python bench/bench_node.py [--seconds 60]
+With ``--bag`` the compass of part 1 also records its inputs and outputs (parameter ``bag_path``, into a
+temporary folder): the CPU figure then includes the recording, and the bag's message count is checked
+against the headings received.
+
+Run: .venv/bin/python bench/bench_node.py [--seconds 60] [--bag] [--speedups 100 1000]
 """
 
 import argparse
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -78,9 +84,10 @@ def stop(process):
             process.kill()
 
 
-def real_time(seconds):
+def real_time(seconds, bag=None):
+    extra = ["-p", f"bag_path:={bag}"] if bag is not None else []
     compass = subprocess.Popen(
-        [str(BIN / "gyrocompass_node"), "--ros-args", "-p", "rate_hz:=100.0"],
+        [str(BIN / "gyrocompass_node"), "--ros-args", "-p", "rate_hz:=100.0", *extra],
         env=ENV,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -144,6 +151,16 @@ def real_time(seconds):
         )
     ratio = statistics.median(samples["compass"]) / max(statistics.median(samples["bare"]), 1e-9)
     print(f"  ratio compass / bare timer (medians): {ratio:.2f}")
+    if bag is not None:
+        from gyrocompass_sim.bag.bagio import bag_info
+
+        info = bag_info(bag)
+        counts = ", ".join(f"{t.name} {t.message_count}" for t in info.topics)
+        print(
+            f"  bag ({'recovered' if info.recovered else 'closed cleanly'}): "
+            f"{info.message_count} messages: {counts}"
+        )
+        print(f"  headings in the bag {info.topic('heading').message_count} >= received {len(stamps)}")
 
 
 def sim_time(speedup, duration=1800.0):
@@ -220,14 +237,18 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--speedups", type=float, nargs="*", default=[100.0, 1000.0])
+    parser.add_argument("--bag", action="store_true", help="the real-time compass records a bag too")
     args = parser.parse_args()
+    folder = tempfile.mkdtemp(prefix="bench_node_") if args.bag else None
     rclpy.init()
     try:
-        real_time(args.seconds)
+        real_time(args.seconds, None if folder is None else os.path.join(folder, "bag"))
         for speedup in args.speedups:
             sim_time(speedup)
     finally:
         rclpy.try_shutdown()
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
     return 0
 
 
