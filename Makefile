@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench venv clean
+.PHONY: demo test test-noros lint bench venv clean
 
 venv: $(STAMP)
 
@@ -25,8 +25,21 @@ lint: $(STAMP)
 test: lint
 	$(VENV)/bin/pytest -q test
 
+# The core without ROS: a venv with numpy/scipy/matplotlib only; ROS tests skip themselves.
+NOROS := .venv-noros
+$(NOROS)/.installed: requirements-core.txt
+	test -x $(NOROS)/bin/python || $(PYTHON) -m venv $(NOROS)
+	$(NOROS)/bin/python -m pip install -q -r requirements-core.txt
+	touch $@
+
+test-noros: $(NOROS)/.installed
+	PYTHONPATH=$(CURDIR) $(NOROS)/bin/pytest -q -p no:cacheprovider test
+
 bench: $(STAMP)
-	$(PY) bench/run_all.py
+	$(PY) bench/bench_core.py
+	$(PY) bench/bench_replay.py
+	$(PY) bench/bench_record.py
+	$(PY) bench/bench_node.py
 
 clean:
-	rm -rf $(VENV) out build install log *.egg-info
+	rm -rf $(VENV) $(NOROS) out build install log *.egg-info

@@ -19,6 +19,7 @@ import yaml
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_LOCALHOST_ONLY"] = "1"
 
+pytest.importorskip("rosbags", reason="rosbags not installed")
 from gyrocompass_sim.bag import (  # noqa: E402
     BagCorruptError,
     BagError,
