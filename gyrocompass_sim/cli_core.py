@@ -20,6 +20,7 @@ from .core import (
     CompassParameters,
     MotionInput,
     ParameterError,
+    SimulationResult,
     SteadyCourse,
     course_change,
     equilibrium,
@@ -207,6 +208,28 @@ def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> No
             target.close()
 
 
+def simulation_rows(result: SimulationResult) -> np.ndarray:
+    """The rows of the ``simulate`` CSV (:data:`SIMULATE_COLUMNS`) for a result."""
+    return np.column_stack(
+        [
+            result.t,
+            np.degrees(result.latitude),
+            result.v_east,
+            result.v_north,
+            np.degrees(result.course),
+            result.alpha,
+            result.beta,
+            result.gamma,
+            result.delta,
+            result.alpha_star,
+            result.delta_star,
+            result.x.T,
+            np.degrees(result.heading_indicated),
+            np.degrees(result.heading_corrected),
+        ]
+    )
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario and write a CSV (and a plot)."""
     params, latitude = compass_from_args(args)
@@ -229,24 +252,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         method=args.method,
         max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
     )
-    rows = np.column_stack(
-        [
-            result.t,
-            np.degrees(result.latitude),
-            result.v_east,
-            result.v_north,
-            np.degrees(result.course),
-            result.alpha,
-            result.beta,
-            result.gamma,
-            result.delta,
-            result.alpha_star,
-            result.delta_star,
-            result.x.T,
-            np.degrees(result.heading_indicated),
-            np.degrees(result.heading_corrected),
-        ]
-    )
+    rows = simulation_rows(result)
     write_csv(args.output, SIMULATE_COLUMNS, rows)
     if args.plot:
         from .plots import plot_simulation

@@ -27,35 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli_core import SIMULATE_COLUMNS, write_csv
-from .core import Circulation, SimulationResult, roitenberg1964, simulate
+from .cli_core import SIMULATE_COLUMNS, simulation_rows, write_csv
+from .core import Circulation, roitenberg1964, simulate
 from .plots import ARCMIN, plot_simulations
 
 LATITUDES_DEG = (60.0, 70.0, 80.0)
 SCENARIO = Circulation(speed=15.0, initial_course=math.radians(90.0), turn_rate=0.01745)
 DURATION_S = 1800.0
-
-
-def result_rows(result: SimulationResult) -> np.ndarray:
-    """The CSV rows of ``gyrocompass-sim simulate`` for a result."""
-    return np.column_stack(
-        [
-            result.t,
-            np.degrees(result.latitude),
-            result.v_east,
-            result.v_north,
-            np.degrees(result.course),
-            result.alpha,
-            result.beta,
-            result.gamma,
-            result.delta,
-            result.alpha_star,
-            result.delta_star,
-            result.x.T,
-            np.degrees(result.heading_indicated),
-            np.degrees(result.heading_corrected),
-        ]
-    )
 
 
 def run_circulations(output_dir: Path) -> list[dict[str, float]]:
@@ -70,7 +48,7 @@ def run_circulations(output_dir: Path) -> list[dict[str, float]]:
         nonlinear_runs.append(nonlinear)
         linear_runs.append(linear)
         write_csv(
-            output_dir / f"circulation_{latitude_deg:.0f}.csv", SIMULATE_COLUMNS, result_rows(nonlinear)
+            output_dir / f"circulation_{latitude_deg:.0f}.csv", SIMULATE_COLUMNS, simulation_rows(nonlinear)
         )
         summary.append(
             {
