@@ -12,12 +12,10 @@ whose recorded publishers all were (as ``ros2 bag play`` does for latched topics
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -27,6 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ..signals import StopFlag
 from .bagio import BagError, BagInfo, BagReader, deserialize, fully_qualified, message_class
 
 PUBLISHER_QOS = QoSProfile(
@@ -66,24 +65,6 @@ class PlayStats:
         return sum(self.counts.values())
 
 
-class _StopFlag:
-    def __init__(self) -> None:
-        self.reason = ""
-        self._previous: dict[int, Any] = {}
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.reason = signal.Signals(signum).name
-
-    def __enter__(self) -> _StopFlag:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._previous[signum] = signal.signal(signum, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for signum, previous in self._previous.items():
-            signal.signal(signum, previous)
-
-
 def play(
     path: str | os.PathLike[str],
     *,
@@ -109,7 +90,7 @@ def play(
     if delay < 0 or wait_for_subscribers < 0:
         raise BagError("delay and wait-for-subscribers must be >= 0 s")
     reader = BagReader(path)
-    with reader, _StopFlag() as stop:
+    with reader, StopFlag() as stop:
         info = reader.info
         selected = [info.topic(t) for t in topics] if topics else list(info.topics)
         classes = {fully_qualified(t.name): message_class(t.msgtype) for t in selected}
@@ -138,7 +119,7 @@ class _Playback:
         reader: BagReader,
         classes: dict[str, Any],
         stats: PlayStats,
-        stop: _StopFlag,
+        stop: StopFlag,
         rate: float,
         clock: bool,
         clock_hz: float,

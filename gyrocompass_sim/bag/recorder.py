@@ -14,12 +14,10 @@ every ``chunk_interval`` seconds, so after a SIGKILL the bag loses at most that 
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -31,6 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
+from ..signals import StopFlag
 from .bagio import (
     DEFAULT_CHUNK_INTERVAL,
     BagError,
@@ -201,26 +200,6 @@ def to_rosbags_qos(profile: QoSProfile) -> Qos:
     )
 
 
-class _StopFlag:
-    """Set by SIGINT/SIGTERM while installed (restores the previous handlers on exit)."""
-
-    def __init__(self) -> None:
-        self.reason = ""
-        self._previous: dict[int, Any] = {}
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.reason = signal.Signals(signum).name
-
-    def __enter__(self) -> _StopFlag:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._previous[signum] = signal.signal(signum, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for signum, previous in self._previous.items():
-            signal.signal(signum, previous)
-
-
 def record(
     path: str | os.PathLike[str],
     topics: Sequence[str],
@@ -251,7 +230,7 @@ def record(
             message_class(msgtype)  # fail before creating the bag
 
     stats = RecordStats()
-    with _StopFlag() as stop, BagWriter(path, chunk_interval=chunk_interval) as writer:
+    with StopFlag() as stop, BagWriter(path, chunk_interval=chunk_interval) as writer:
         context = Context()
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         try:
