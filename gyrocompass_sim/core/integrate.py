@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import ModelConstants, frame_and_acceleration, rates_from_frame
+from .dynamics import ModelConstants, Trig, frame_and_acceleration, frame_of, rates_from_frame
 from .equilibrium import equilibrium, steady_start, wrap_angle, zero_start
 from .linear import reference_motion, variational_rates
 from .motion import MotionInput, Scenario
@@ -67,17 +67,7 @@ class RealTimeStepper:
         motion.check()
         self.params.check_latitude(motion.latitude)
         c = self.constants
-        frame = frame_and_acceleration(
-            motion.latitude,
-            motion.v_east,
-            motion.v_north,
-            motion.a_east,
-            motion.a_north,
-            motion.v_up,
-            motion.a_up,
-            c.radius,
-            c.rotation_rate,
-        )
+        frame = frame_of(motion, c)
         substeps = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / substeps
         noisy = any(self.torque_psd)
@@ -104,18 +94,21 @@ def rk4_step(
     frame: tuple[float, float, float, float, float, float],
     constants: ModelConstants,
     moments: tuple[float, float, float, float],
+    sin: Trig = math.sin,
+    cos: Trig = math.cos,
 ) -> State:
-    """One classical RK4 step of (1.25) with frame and moments held over the step."""
-    k1 = rates_from_frame(a, b, g, d, frame, constants, moments)
+    """One classical RK4 step of (1.25) with frame and moments held over the step (floats, or numpy
+    arrays of trajectories with ``sin=np.sin, cos=np.cos``)."""
+    k1 = rates_from_frame(a, b, g, d, frame, constants, moments, sin, cos)
     h2 = 0.5 * h
     k2 = rates_from_frame(
-        a + h2 * k1[0], b + h2 * k1[1], g + h2 * k1[2], d + h2 * k1[3], frame, constants, moments
+        a + h2 * k1[0], b + h2 * k1[1], g + h2 * k1[2], d + h2 * k1[3], frame, constants, moments, sin, cos
     )
     k3 = rates_from_frame(
-        a + h2 * k2[0], b + h2 * k2[1], g + h2 * k2[2], d + h2 * k2[3], frame, constants, moments
+        a + h2 * k2[0], b + h2 * k2[1], g + h2 * k2[2], d + h2 * k2[3], frame, constants, moments, sin, cos
     )
     k4 = rates_from_frame(
-        a + h * k3[0], b + h * k3[1], g + h * k3[2], d + h * k3[3], frame, constants, moments
+        a + h * k3[0], b + h * k3[1], g + h * k3[2], d + h * k3[3], frame, constants, moments, sin, cos
     )
     h6 = h / 6.0
     return (
@@ -420,41 +413,13 @@ def monte_carlo(
     variance = np.zeros((4, n_out))
     active = [i for i, s in enumerate(psd) if s > 0]
     zeros = np.zeros(runs)
-    sin, cos = np.sin, np.cos
     for k in range(1, n_out):
         for _ in range(steps_per_output):
             moments = [zeros, zeros, zeros, zeros]
             for axis in active:
                 moments[axis] = math.sqrt(psd[axis] / h) * rng.standard_normal(runs)
             m = tuple(moments)
-            a, b, g, d = state
-            k1 = rates_from_frame(a, b, g, d, frame, constants, m, sin, cos)
-            k2 = rates_from_frame(
-                a + 0.5 * h * k1[0],
-                b + 0.5 * h * k1[1],
-                g + 0.5 * h * k1[2],
-                d + 0.5 * h * k1[3],
-                frame,
-                constants,
-                m,
-                sin,
-                cos,
-            )
-            k3 = rates_from_frame(
-                a + 0.5 * h * k2[0],
-                b + 0.5 * h * k2[1],
-                g + 0.5 * h * k2[2],
-                d + 0.5 * h * k2[3],
-                frame,
-                constants,
-                m,
-                sin,
-                cos,
-            )
-            k4 = rates_from_frame(
-                a + h * k3[0], b + h * k3[1], g + h * k3[2], d + h * k3[3], frame, constants, m, sin, cos
-            )
-            state = [state[i] + h / 6.0 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(4)]
+            state = list(rk4_step(*state, h, frame, constants, m, np.sin, np.cos))
         x1 = np.remainder(state[0] - eq.alpha_star + np.pi, 2 * np.pi) - np.pi
         devs = (x1, state[1], state[2], state[3] - eq.delta_star)
         for j in range(4):
