@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from .motion import MotionInput
@@ -39,6 +39,12 @@ class ModelConstants:
     epsilon: float
     radius: float
     rotation_rate: float
+    sin_epsilon: float = field(init=False)
+    cos_epsilon: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sin_epsilon", math.sin(self.epsilon))
+        object.__setattr__(self, "cos_epsilon", math.cos(self.epsilon))
 
     @classmethod
     def from_parameters(cls, params: CompassParameters) -> ModelConstants:
@@ -117,9 +123,9 @@ def rates_from_frame(
     sb, cb = sin(beta), cos(beta)
     sg, cg = sin(gamma), cos(gamma)
     sd, cd = sin(delta), cos(delta)
-    tilt = c.epsilon - delta
-    xi = c.angular_momentum * cos(tilt)  # Ξ(δ) = 2B cos(ε − δ)
-    h = c.angular_momentum * sin(tilt)  # H(δ) = 2B sin(ε − δ)
+    # Ξ(δ) = 2B cos(ε − δ), H(δ) = 2B sin(ε − δ), expanded to reuse sin δ, cos δ.
+    xi = c.angular_momentum * (c.cos_epsilon * cd + c.sin_epsilon * sd)
+    h = c.angular_momentum * (c.sin_epsilon * cd - c.cos_epsilon * sd)
     lm = c.pendulous_mass_offset
     lm_w1, lm_w2 = lm * w1, lm * w2
     pend = c.pendulous_moment + lm * w3  # L = lP + lm W3
