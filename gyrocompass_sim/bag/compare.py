@@ -462,7 +462,8 @@ def write_report(report: Report, directory: str | Path) -> Path:
     for c in report.checks:
         result = "info" if c.passed is None else ("pass" if c.passed else "**FAIL**")
         tol = "" if c.tolerance is None else f"{c.tolerance:.3g} {c.unit}"
-        lines.append(f"| {c.name} | {c.value:.4g} {c.unit} | {tol} | {result} | {c.note} |")
+        cells = [c.name, f"{c.value:.4g} {c.unit}", tol, result, c.note]
+        lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
     lines += ["", "Tolerances and why:", ""]
     lines += [f"- `{k}` = {v:g}: {r}" for k, (v, r) in TOLERANCES.items()]
     lines += ["", *[f"![{p.stem}]({p.name})" for p in plots], ""]
