@@ -149,9 +149,10 @@ class Driver:
             self.clock_at_publish.append(self.clock_ns)
 
     def clock_to(self, t):
-        """Advance /clock to t and wait for the diagnostics of the node's tick at t (1 s strides: every
-        tick publishes diagnostics). /clock is best effort with depth 1 on the node's side: the same time
-        is re-sent every 50 ms until then (a repeated time does not advance the clock)."""
+        """Advance /clock to t and wait for the diagnostics of the node's tick at t (1 s strides: the
+        node ticks the ten 10 Hz grid points up to t, the one at t publishes diagnostics). /clock is
+        best effort with depth 1 on the node's side: the same time is re-sent every 50 ms until then (a
+        repeated time does not advance the clock)."""
         message = Clock(clock=ns_to_stamp(t))
         sent = [time.monotonic()]
         self.clock.publish(message)
@@ -198,7 +199,7 @@ class Driver:
             t = T0 + second * NS
             self.inputs(t - NS + STEP_NS if second else t, t)
             self.clock_to(t)
-        while True:  # inputs arrive late (the node takes /clock first): tick on until all are in
+        while True:  # inputs may arrive after the /clock sent after them: tick on until all are in
             t += NS
             final = self.clock_to(t)
             if int(final["received_fix"]) == len(self.published["fix"]) and int(final["received_vel"]) == len(
@@ -206,7 +207,7 @@ class Driver:
             ):
                 break
             assert t < T0 + 30 * NS, f"inputs not received: {final}"
-        assert final["started_at_s"] != "never", final
+        assert final["started_at_s"] != "never", (final, self.node_log())
         self.wait_for(
             lambda: all(self.has(n, t - DELAY_NS) for n in ("heading", "heading/deviation", "heading/true")),
             what="outputs of the last tick",
@@ -270,12 +271,15 @@ def check_bag(messages, driver, total, end):
             assert bag_msg.timestamp_ns == stamp_to_ns(got.header.stamp) + lag, name
     headings = [deserialize(m) for m in by_topic["/heading"]]
     assert [imu_heading(h) for h in headings] == [imu_heading(h) for h in driver.got["heading"]]
-    # Every tick from the start on published heading, heading/deviation, heading/true and diagnostics.
-    ticks = [m.timestamp_ns for m in diagnostics]
-    started = [t for t in ticks if t >= headings[0].header.stamp.sec * NS + DELAY_NS]
+    # The node ticks on the 10 Hz grid of sim time although /clock moves in 1 s strides: from the start
+    # on, every grid point published heading, heading/deviation and heading/true (logged at the grid
+    # point, stamped with its state time), and diagnostics came at 1 Hz, at the strides.
+    first = by_topic["/heading"][0].timestamp_ns
+    started = list(range(first, end + 1, STEP_NS))
     for name in ("/heading", "/heading/deviation", "/heading/true"):
         assert [m.timestamp_ns for m in by_topic[name]] == started, name
-    assert len(started) >= 3 and started[-1] == end
+    assert len(started) >= 30 and started[-1] == end
+    assert all((t - T0) % NS == 0 for t in (m.timestamp_ns for m in diagnostics[missed:]))
     assert stamp_to_ns(headings[0].header.stamp) >= T0 + 2 * NS  # the start policy: ≥ first sample + 2 s
     assert abs(math.degrees(imu_heading(headings[-1])) - 40.0) < 0.5  # a compass heading, near the course
 

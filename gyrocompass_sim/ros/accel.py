@@ -33,7 +33,8 @@ Robustness:
   harmless because the fit is in stamp time, not in arrival order;
 - a stamp older than the newest by at most ``jump_back_s`` is dropped (``"out_of_order"``); a larger
   backward jump (a looping bag, a reset sim clock) clears the window (``"reset"``);
-- samples older than two windows before the newest fall out. A window holding fewer than
+- samples older than ``keep_s`` (default two windows) before the newest fall out (the pipeline keeps
+  more, so that ticks catching up behind the clock still find their windows). A window holding fewer than
   ``order + 2`` samples or spanning less than a quarter of the window (start, after a gap or a
   reset) is not ``ready``: the nearest sample's velocity with zero acceleration.
 - beyond the newest sample (inputs late or missing) the fit over the last window is continued
@@ -42,6 +43,7 @@ Robustness:
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -78,9 +80,15 @@ class AccelerationEstimator:
     """Centred local least-squares (Savitzky–Golay-like) velocity fit in stamp time."""
 
     def __init__(
-        self, window_s: float = 4.0, order: int = 2, jump_back_s: float = 1.0, max_samples: int = 8192
+        self,
+        window_s: float = 4.0,
+        order: int = 2,
+        jump_back_s: float = 1.0,
+        max_samples: int = 8192,
+        keep_s: float | None = None,
     ) -> None:
         self.window_s = check_range("accel_window_s", window_s, 0.0, 600.0, low_open=True, unit=" s")
+        self.keep_s = max(2.0 * self.window_s, 0.0 if keep_s is None else float(keep_s))
         if order not in (1, 2):
             raise ParameterError(f"accel_fit_order = {order!r} is outside the allowed values {{1, 2}}")
         self.order = int(order)
@@ -130,7 +138,7 @@ class AccelerationEstimator:
                 self.resets += 1
                 outcome = "reset"
         self._samples.append((int(stamp_ns), float(v_east), float(v_north)))
-        oldest_allowed = stamp_ns - int(2 * self.window_s * NS)
+        oldest_allowed = stamp_ns - int(self.keep_s * NS)
         while self._samples[0][0] < oldest_allowed or len(self._samples) > self.max_samples:
             self._samples.popleft()
         return outcome
@@ -160,11 +168,15 @@ class AccelerationEstimator:
         centred = stamp_ns <= newest
         centre = stamp_ns if centred else newest
         low, high = (centre - half, centre + half) if centred else (newest - 2 * half, newest)
-        data = np.array([s for s in self._samples if low <= s[0] <= high], dtype=float)
+        first = bisect.bisect_left(self._samples, low, key=_stamp)
+        last = bisect.bisect_right(self._samples, high, key=_stamp)
+        data = np.array([self._samples[i] for i in range(first, last)], dtype=float)
         n = len(data)
         span = (data[-1, 0] - data[0, 0]) / NS if n else 0.0
         if n < self.order + 2 or span < 0.25 * self.window_s:
-            nearest = min(self._samples, key=lambda s: abs(s[0] - stamp_ns))
+            i = bisect.bisect_left(self._samples, stamp_ns, key=_stamp)
+            candidates = [self._samples[j] for j in (i - 1, i) if 0 <= j < len(self._samples)]
+            nearest = min(candidates, key=lambda s: abs(s[0] - stamp_ns))
             return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
         scale = self.window_s / 2
         x = (data[:, 0] - centre) / NS / scale  # in [-1, 1] (centred) or [-2, 0]
@@ -176,3 +188,7 @@ class AccelerationEstimator:
             ahead = (stamp_ns - newest) / NS
             ve, vn = ve + ae * ahead, vn + an * ahead
         return VelocityEstimate(stamp_ns, ve, vn, ae, an, True, centred, n)
+
+
+def _stamp(sample: tuple[int, float, float]) -> int:
+    return sample[0]

@@ -7,6 +7,17 @@ Subscribes ``fix`` (sensor_msgs/NavSatFix) and ``vel`` (geometry_msgs/TwistStamp
 module only wires it to rclpy (parameters, timers, subscriptions, publishers). With
 ``use_sim_time:=true`` the node integrates ``/clock`` time.
 
+Ticks. In real time the pipeline is ticked at each timer callback, at the clock's value then. Under
+``use_sim_time`` the node ticks on the grid k/``rate_hz`` of sim time: when ``/clock`` has advanced by
+several periods since the last tick (a coarse clock, or a node falling behind a fast one), the pipeline
+is ticked once for every grid point passed, each output stamped with its own state time, so the
+output rate is ``rate_hz`` of sim time whatever the clock's step. At most
+:data:`MAX_TICKS_PER_CALLBACK` grid points are run per callback; the older ones of a larger jump are
+skipped (integrated over in one step, not published), counted as ``skipped_ticks`` and reported.
+Before ticking, the node takes every input message already delivered to its subscriptions (rclpy's
+executor would otherwise take one per subscription per spin while ``/clock`` always jumps to the
+newest value: under load the inputs fell seconds behind the clock and overflowed the queue).
+
 With ``bag_path`` set, the node records its inputs as received and every output it publishes into a new
 rosbag2 MCAP bag (:class:`~gyrocompass_sim.bag.bagio.BagWriter`), log time = the node clock (sim time
 under ``use_sim_time``). An existing path is refused at start (exit status 2). Pending messages are
@@ -28,8 +39,8 @@ from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
+from rclpy.clock import Clock, ClockType, ROSClock
+from rclpy.exceptions import InvalidHandle, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -53,8 +64,15 @@ from .pipeline import (
     CompassPipeline,
 )
 
-INPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-"""Best effort matches both reliable and best-effort publishers (drivers use either)."""
+INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+"""Best effort matches both reliable and best-effort publishers (drivers use either); deep enough for
+the samples of a coarse sim-time clock step (100 s of 10 Hz input)."""
+MAX_TICKS_PER_CALLBACK = 400
+"""Sim time: at most this many grid points are ticked per timer callback (40 s of sim time at 10 Hz)."""
+OUTPUT_DEPTH = MAX_TICKS_PER_CALLBACK + 10
+"""Publisher history of the outputs: a whole callback's burst of ticks for a reliable subscriber."""
+DRAIN_LIMIT = 10_000
+"""At most this many messages per input subscription are taken before one tick."""
 BAG_FLUSH_PERIOD_S = 1.0
 """Wall-clock period of the bag flush timer (the bag's chunk interval is 1 s too)."""
 
@@ -102,8 +120,8 @@ class GyrocompassNode(Node):
         config.compass_parameters()  # raises ParameterError for an impossible combination
         self.pipeline = CompassPipeline(config, name=self.get_fully_qualified_name())
         self._output_pubs: dict[str, Any] = {
-            TOPIC_HEADING: self.create_publisher(Imu, TOPIC_HEADING, 10),
-            TOPIC_DEVIATION: self.create_publisher(Vector3Stamped, TOPIC_DEVIATION, 10),
+            TOPIC_HEADING: self.create_publisher(Imu, TOPIC_HEADING, OUTPUT_DEPTH),
+            TOPIC_DEVIATION: self.create_publisher(Vector3Stamped, TOPIC_DEVIATION, OUTPUT_DEPTH),
             TOPIC_DIAGNOSTICS: self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10),
         }
         self._subscriptions_in: list[Any] = []
@@ -113,6 +131,10 @@ class GyrocompassNode(Node):
         self._ticks = 0
         self._late_ticks = 0
         self._last_tick_ns: int | None = None
+        self._period_ns = int(round(NS / config.rate_hz))
+        self._next_grid_ns: int | None = None  # sim time: the next grid point to tick
+        self._skipped_ticks = 0
+        self._catch_up_max = 0  # sim time: most grid points ticked in one callback
         self._received = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
         self._bag: BagWriter | None = None
         self._bag_error = ""
@@ -162,6 +184,9 @@ class GyrocompassNode(Node):
                 self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / config.rate_hz, self._on_tick)
             self._last_tick_ns = None
+            self._period_ns = int(round(NS / config.rate_hz))
+            if self._next_grid_ns is not None:  # continue on the new grid, after the last tick
+                self._next_grid_ns = (self._next_grid_ns // self._period_ns + 1) * self._period_ns
         if old is None or old.velocity_source != config.velocity_source:
             for sub in self._subscriptions_in:
                 self.destroy_subscription(sub)
@@ -273,26 +298,82 @@ class GyrocompassNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         self.pipeline.on_odom(msg, self._on_input(INPUT_ODOM, msg))
 
+    def _drain_inputs(self) -> int:
+        """Take and handle every message already delivered to the input subscriptions; returns how many."""
+        taken = 0
+        for sub in list(self._subscriptions_in):
+            for _ in range(DRAIN_LIMIT):
+                try:
+                    with sub.handle:
+                        message = sub.handle.take_message(sub.msg_type, sub.raw)
+                except InvalidHandle:
+                    break
+                if message is None:
+                    break
+                sub.callback(message[0])
+                taken += 1
+        return taken
+
     def _on_tick(self) -> None:
+        self._drain_inputs()
         now = self._now_ns()
+        clock = self.get_clock()
+        if isinstance(clock, ROSClock) and clock.ros_time_is_active:
+            self._tick_grid(now)
+            return
+        self._next_grid_ns = None
         period = NS / self.pipeline.config.rate_hz
         if self._last_tick_ns is not None and now - self._last_tick_ns > 1.5 * period:
-            self._late_ticks += 1
+            self._late_ticks += 1  # wall-clock lateness of the timer
         self._last_tick_ns = now
+        self._run_tick(now)
+
+    def _tick_grid(self, now: int) -> None:
+        """Sim time: tick every grid point k·period passed since the last one (at most
+        MAX_TICKS_PER_CALLBACK; the older ones of a larger jump are skipped and reported)."""
+        period = self._period_ns
+        last = now // period * period
+        if self._next_grid_ns is None or last < self._next_grid_ns - period:
+            self._next_grid_ns = last  # the first tick, or the clock jumped back (the pipeline resets)
+        count = (last - self._next_grid_ns) // period + 1
+        if count <= 0:
+            return
+        if count > MAX_TICKS_PER_CALLBACK:
+            skipped = count - MAX_TICKS_PER_CALLBACK
+            text = (
+                f"sim clock {(last - self._next_grid_ns) / NS:.3f} s ahead of the next tick: {skipped} "
+                "ticks skipped (integrated over, not published)"
+            )
+            self._skipped_ticks += skipped
+            self._late_ticks += skipped
+            self._next_grid_ns += skipped * period
+            self.pipeline.note_event(now, text)
+            self.get_logger().warning(text, throttle_duration_sec=5.0)
+            count = MAX_TICKS_PER_CALLBACK
+        self._catch_up_max = max(self._catch_up_max, int(count))
+        self._last_tick_ns = now
+        while self._next_grid_ns <= last:
+            self._run_tick(self._next_grid_ns)
+            self._next_grid_ns += period
+
+    def _run_tick(self, tick_ns: int) -> None:
+        """Tick the pipeline at ``tick_ns`` and publish (and record, logged at ``tick_ns``) its outputs."""
         self._ticks += 1
-        for topic, message in self.pipeline.tick(now):
+        for topic, message in self.pipeline.tick(tick_ns):
             if topic == TOPIC_DIAGNOSTICS:
                 self._add_node_diagnostics(message)
             publisher = self._output_pubs.get(topic)
             if publisher is not None:
                 publisher.publish(message)
-                self._record(publisher.topic_name, now, message)
+                self._record(publisher.topic_name, tick_ns, message)
 
     def _add_node_diagnostics(self, array: DiagnosticArray) -> None:
         source = self.pipeline.config.velocity_source
         values = [
             KeyValue(key="ticks", value=str(self._ticks)),
             KeyValue(key="late_ticks", value=str(self._late_ticks)),
+            KeyValue(key="skipped_ticks", value=str(self._skipped_ticks)),
+            KeyValue(key="ticks_per_callback_max", value=str(self._catch_up_max)),
             KeyValue(key="received_fix", value=str(self._received[INPUT_FIX])),
             KeyValue(key=f"received_{source}", value=str(self._received[source])),
             KeyValue(key="fix_publishers", value=str(self._subscriptions_in[0].get_publisher_count())),
@@ -317,7 +398,8 @@ class GyrocompassNode(Node):
         if out is None:
             self._nmea.send(nmea.heading_sentences(None, None, False))
         else:
-            self._nmea.send(nmea.heading_sentences(out.heading, out.rate_of_turn, out.valid))
+            valid = out.valid and out.supported
+            self._nmea.send(nmea.heading_sentences(out.heading, out.rate_of_turn, valid))
 
     def destroy_node(self) -> None:
         """Close the bag (every message written) and the UDP socket, then destroy the node."""

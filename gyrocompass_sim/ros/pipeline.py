@@ -30,6 +30,22 @@ Policy, in short (SI and radians throughout):
   allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
   last fix propagated by φ' = v_N/R, velocity and acceleration from the
   same fit. Every output is stamped with the state time it describes.
+- **Time bases.** Stamps are taken to be on the node clock unless even the sample that agreed best with
+  it since the last reset (the smallest |receive − stamp|) was off by more than ``input_timeout_s`` (a
+  driver stamping in another time base, a looping bag): then that sample's receive − stamp maps stamps
+  to the clock. One sample on time settles it, so a sample that arrives late is late, never a sign of
+  another time base (it used to be: the fit was then evaluated at the wrong instant, as far before the
+  state time as the sample was late, unflagged).
+- **Supported outputs.** An output is *supported* by its inputs when they are fresh, the velocity fit at
+  the state time is ready and interpolates (the newest sample is at or after the state time), the fix
+  is at most ``input_timeout_s`` older than the state time, and the same held for the motion the step
+  to it was integrated on. Anything else (inputs later than the delay, a gap in the samples, a stale
+  stamp) is flagged: heading variance :data:`UNKNOWN_VARIANCE`, state ``degraded``, NMEA mode V, and
+  the reason in the diagnostics. Tangent-line extrapolation is still used to keep integrating (for at
+  most ``input_timeout_s`` beyond the newest sample), but never silently.
+- Steps longer than :data:`MOTION_STEP_S` are integrated in pieces, each on the motion at its own
+  midpoint, so a coarse tick (a clock jump, skipped ticks) integrates the motion, not one sample of it.
+  A tick whose state time does not advance publishes no heading (no duplicate stamps).
 - Inputs older than ``input_timeout_s`` (by receive time) are stale: the compass keeps integrating
   on the last valid latitude and velocity with zero acceleration (steady motion: holding a turn's
   acceleration with a frozen velocity would be inconsistent), the heading variance becomes
@@ -90,6 +106,13 @@ EVENT_HOLD_NS = 10 * NS
 """Events (clock jumps, estimator resets, restarts) stay in the diagnostics message this long."""
 MAX_TICK_S = 3600.0
 """A forward clock jump longer than this [s] is integrated only over this length."""
+MOTION_STEP_S = 1.0
+"""Longest piece of a step integrated on one motion sample (its midpoint) [s]; longer steps are split."""
+MAX_MOTION_PIECES = 100
+"""At most this many pieces per step (a long clock jump is integrated in pieces of 36 s at most)."""
+CATCH_UP_S = 60.0
+"""Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
+running behind the clock (a node catching up on sim-time grid points) still find their windows."""
 
 STATE_SETTLING = "settling"
 STATE_SETTLED = "settled"
@@ -203,6 +226,11 @@ def parse_odom(msg: Odometry, receive_ns: int, twist_frame: str = "body") -> Vel
     return VelSample(_stamp_or_receive(msg.header.stamp, receive_ns), v_east, v_north, heading, -yaw_rate)
 
 
+def _least(current: int | None, value: int) -> int:
+    """The one of ``current`` and ``value`` nearer zero (``current`` on a tie)."""
+    return value if current is None or abs(value) < abs(current) else current
+
+
 # ----------------------------------------------------------------------------------------------
 # Policy
 # ----------------------------------------------------------------------------------------------
@@ -257,7 +285,8 @@ class HeadingOutput:
     heading/rate_of_turn: the published heading and its rate [rad/s, positive to starboard];
     true_heading/true_rate: the ship's; variance: heading variance [rad²]; valid: inputs fresh;
     alpha, beta, gamma, delta: the gyrosphere state; alpha_star, delta_star: (3.3), (4.2);
-    x1 = α − α*; total_deviation = published − true (wrapped); correction: the correction applied [rad].
+    x1 = α − α*; total_deviation = published − true (wrapped); correction: the correction applied [rad];
+    supported: the inputs support this output (see the module docstring; else variance is unknown).
     """
 
     stamp_ns: int
@@ -278,6 +307,7 @@ class HeadingOutput:
     correction: float
     latitude: float
     state: str
+    supported: bool = True
 
 
 class CompassPipeline:
@@ -301,10 +331,15 @@ class CompassPipeline:
         self._last_diag: int | None = None
         self._fix: FixSample | None = None
         self._fix_rx: int | None = None
-        self._vel_ref: tuple[int, int] | None = None  # (stamp, receive) of the newest velocity sample
         self._vel_rx: int | None = None
         self._held: tuple[int, float, float] | None = None  # newest valid (stamp, v_E, v_N)
-        self._odom_heading = HeadingHistory(self.config.accel_window_s + self.config.input_timeout_s)
+        # the (receive − stamp) [ns] nearest zero since the last reset: the time base of the stamps
+        self._vel_base: int | None = None
+        self._fix_base: int | None = None
+        self._odom_heading = HeadingHistory(self._keep_s(self.config))
+        self._last_output_ns: int | None = None  # state time of the last heading published
+        self._unsupported = 0
+        self._problem = ""
         self._cog: float | None = None
         self._rejected = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
         self._last_reject: dict[str, tuple[int, str]] = {}
@@ -320,8 +355,14 @@ class CompassPipeline:
         """State time lag behind the clock: half the fit window plus the latency allowance [ns]."""
         return int(round((config.accel_window_s / 2 + config.input_latency_s) * NS))
 
+    @staticmethod
+    def _keep_s(config: PipelineConfig) -> float:
+        return 2.0 * config.accel_window_s + config.input_timeout_s + CATCH_UP_S
+
     def _new_estimator(self) -> AccelerationEstimator:
-        return AccelerationEstimator(self.config.accel_window_s, self.config.accel_fit_order)
+        return AccelerationEstimator(
+            self.config.accel_window_s, self.config.accel_fit_order, keep_s=self._keep_s(self.config)
+        )
 
     def configure(self, config: PipelineConfig) -> None:
         """Apply a new configuration. Physics changes restart the integration at the next tick."""
@@ -336,15 +377,21 @@ class CompassPipeline:
             self._event(self._last_tick, "physics parameters changed: integration restarted")
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
             self.estimator = self._new_estimator()
-            self._vel_ref = None
             self._held = None
+            self._vel_base = None
         self.delay_ns = self._delay_ns(config)
-        if (old.accel_window_s, old.input_timeout_s) != (config.accel_window_s, config.input_timeout_s):
-            self._odom_heading = HeadingHistory(config.accel_window_s + config.input_timeout_s)
+        if self._keep_s(old) != self._keep_s(config):
+            self._odom_heading = HeadingHistory(self._keep_s(config))
+            if self.estimator.keep_s != self._keep_s(config):
+                self.estimator.keep_s = max(2.0 * self.estimator.window_s, self._keep_s(config))
 
     def _event(self, when: int | None, text: str) -> None:
         """Remember a notable event for the diagnostics message (shown for EVENT_HOLD_NS)."""
         self._last_event, self._last_event_ns = text, when
+
+    def note_event(self, when: int, text: str) -> None:
+        """Show an event of the caller (e.g. the node skipping ticks) in the diagnostics for a while."""
+        self._event(int(when), text)
 
     def _recent_event(self, now: int) -> bool:
         return bool(self._last_event) and (
@@ -363,7 +410,11 @@ class CompassPipeline:
             sample = parse_fix(msg, receive_ns, self.params)
         except InputRejected as error:
             return self._reject(INPUT_FIX, receive_ns, str(error))
+        jump_back_ns = int(self.estimator.jump_back_s * NS)
+        if self._fix is not None and sample.stamp_ns < self._fix.stamp_ns - jump_back_ns:
+            self._fix_base = None  # stamps jumped back (a looping bag): their time base is new
         self._fix, self._fix_rx = sample, int(receive_ns)
+        self._fix_base = _least(self._fix_base, int(receive_ns) - sample.stamp_ns)
         return None
 
     def on_vel(self, msg: TwistStamped, receive_ns: int) -> str | None:
@@ -393,7 +444,8 @@ class CompassPipeline:
             return "dropped: stamp older than the newest sample"
         if outcome == "reset":
             self._event(receive_ns, "velocity stamps jumped back: acceleration estimator reset")
-        self._vel_ref = (sample.stamp_ns, int(receive_ns))
+            self._vel_base = None
+        self._vel_base = _least(self._vel_base, int(receive_ns) - sample.stamp_ns)
         self._vel_rx = int(receive_ns)
         self._held = self.estimator.newest
         if sample.heading is not None and sample.heading_rate is not None:
@@ -410,50 +462,72 @@ class CompassPipeline:
             and now - self._vel_rx <= timeout
         )
 
-    def _extrapolation_s(self, t: int, stamp: int, receive: int) -> float:
-        """Seconds from a sample to t, by stamp if stamps agree with the clock (else by receive time),
-        limited to [−accel_window_s, input_timeout_s]: inside the data the centred fit applies, beyond
-        the newest sample the motion is extrapolated at most to the timeout."""
-        timeout = self.config.input_timeout_s
-        ref = stamp if abs(receive - stamp) <= timeout * NS else receive
-        return min(max((t - ref) / NS, -self.config.accel_window_s), timeout)
+    def _offset(self, base: int | None) -> int:
+        """What to add to a stamp for the clock time it stands for [ns]: 0 while the best agreement of
+        stamp and receive time since the last reset is within ``input_timeout_s`` (stamps on the node
+        clock), else that receive − stamp (stamps in another time base)."""
+        if base is None or abs(base) <= self.config.input_timeout_s * NS:
+            return 0
+        return base
+
+    def input_lag_s(self, t: int) -> float | None:
+        """How far state time t lies beyond the newest velocity sample [s] (> 0: extrapolated)."""
+        newest = self.estimator.newest_ns
+        if newest is None:
+            return None
+        return (t - self._offset(self._vel_base) - newest) / NS
 
     def _velocity(self, t: int, fresh: bool) -> VelocityEstimate:
-        """The fit at state time t (inputs fresh), or the newest valid velocity held with zero
-        acceleration (stale, or the estimator was reset)."""
-        assert self._held is not None and self._vel_ref is not None
-        newest, rx = self._vel_ref
-        if fresh:
-            target = newest + int(self._extrapolation_s(t, newest, rx) * NS)
-            est = self.estimator.estimate_at(target)
-            if est is not None:
-                return est
+        """The fit at state time t (inputs fresh, at most ``input_timeout_s`` beyond the newest sample),
+        or the newest valid velocity held with zero acceleration (stale, or the estimator was reset)."""
+        assert self._held is not None
+        newest = self.estimator.newest_ns
+        if fresh and newest is not None:
+            target = t - self._offset(self._vel_base)
+            if target - newest <= self.config.input_timeout_s * NS:
+                est = self.estimator.estimate_at(target)
+                if est is not None:
+                    return est
         stamp, v_east, v_north = self._held
         return VelocityEstimate(stamp, v_east, v_north, 0.0, 0.0, False, False, 0)
 
-    def _motion(self, t: int, fresh: bool) -> tuple[MotionInput, VelocityEstimate]:
-        """The ship's motion at state time t (held when not fresh)."""
+    def _motion(self, t: int, fresh: bool) -> tuple[MotionInput, VelocityEstimate, str]:
+        """The ship's motion at state time t (held when not fresh), its estimate, and why the inputs do
+        not support it ("" when they do; always "" when not fresh: stale is flagged as such)."""
         assert self._fix is not None and self._fix_rx is not None
         est = self._velocity(t, fresh)
         if fresh and est.ready:
             v_east, v_north, a_east, a_north = est.v_east, est.v_north, est.a_east, est.a_north
         else:
             v_east, v_north, a_east, a_north = est.v_east, est.v_north, 0.0, 0.0
+        problem = ""
+        latitude = self._fix.latitude
         if fresh:
-            tau_fix = self._extrapolation_s(t, self._fix.stamp_ns, self._fix_rx)
-            latitude = self._fix.latitude + v_north * tau_fix / self.params.earth.radius
-            limit = self.params.latitude_limit - 1e-9
-            latitude = min(max(latitude, -limit), limit)
-        else:
-            latitude = self._fix.latitude
-        return MotionInput(latitude, v_east, v_north, a_east, a_north), est
+            timeout = self.config.input_timeout_s
+            tau_fix = (t - self._offset(self._fix_base) - self._fix.stamp_ns) / NS
+            if tau_fix <= timeout:
+                limit = self.params.latitude_limit - 1e-9
+                latitude = min(max(latitude + v_north * tau_fix / self.params.earth.radius, -limit), limit)
+            else:
+                problem = f"newest fix {tau_fix:.2f} s older than the state time (latitude held)"
+            lag = self.input_lag_s(t)
+            if lag is not None and lag > timeout:
+                problem = f"newest {self.config.velocity_source} {lag:.2f} s older than the state time"
+            elif not est.ready:
+                problem = f"velocity fit not ready ({est.samples} samples around the state time)"
+            elif not est.centred:
+                problem = (
+                    f"inputs late: newest {self.config.velocity_source} {lag:.2f} s before the state time "
+                    "(velocity extrapolated)"
+                )
+        return MotionInput(latitude, v_east, v_north, a_east, a_north), est, problem
 
     def _true_heading(self, t: int, motion: MotionInput, fresh: bool) -> tuple[float, float]:
         """The ship's true heading ψ [rad] and rate [rad/s]: odom orientation, or course over ground."""
         if self.config.velocity_source == INPUT_ODOM and self._odom_heading.newest_ns is not None:
-            assert self._vel_rx is not None
             newest = self._odom_heading.newest_ns
-            target = newest + int(self._extrapolation_s(t, newest, self._vel_rx) * NS)
+            target = t - self._offset(self._vel_base)
+            target = min(target, newest + int(self.config.input_timeout_s * NS))
             heading_rate = self._odom_heading.at(target, fresh)
             assert heading_rate is not None
             return heading_rate[0], heading_rate[1] if fresh else 0.0
@@ -471,20 +545,26 @@ class CompassPipeline:
         self._clock_jumps += 1
         self.estimator.reset()
         self.estimator.resets += 1
-        self._vel_ref = None if self._vel_ref is None else (self._vel_ref[0], now)
-        if self._fix_rx is not None:
-            self._fix_rx = now
-        if self._vel_rx is not None:
-            self._vel_rx = now
+        # The last valid inputs stand for the jump time now (their stamps belong to the old timeline).
+        if self._fix is not None:
+            self._fix, self._fix_rx = FixSample(now, self._fix.latitude), now
+        if self._held is not None:
+            self._held, self._vel_rx = (now, self._held[1], self._held[2]), now
+        self._fix_base = self._vel_base = None
+        odom = self._odom_heading.at(self._odom_heading.newest_ns or 0, False)
+        self._odom_heading.clear()
+        if odom is not None:
+            self._odom_heading.add(now, odom[0], odom[1])
         if self._t_state is not None:
             self._t_state = now - self.delay_ns
+        self._last_output_ns = None
         self._last_diag = None
         self._event(now, f"clock jumped back by {jump:.3f} s: estimator reset, integration continues")
 
     def _start(self, now: int) -> None:
         """Start the integration at ``now`` (the state time) from the configured start, with α offset by
         ``start_heading_error_deg`` (a switch-on misalignment: x1 starts at that value)."""
-        motion, _ = self._motion(now, True)
+        motion, _, _ = self._motion(now, True)
         start = steady_start if self.config.start == "steady" else zero_start
         try:
             state = start(motion, self.params)
@@ -516,27 +596,24 @@ class CompassPipeline:
         fresh = self._fresh(now) and self._held is not None and self._fix is not None
         out: list[tuple[str, Any]] = []
         state_time = now - self.delay_ns
+        step_problem = ""
         try:
             if self._stepper is None:
                 if fresh and self._window_filled(state_time):
                     self._start(state_time)
             else:
                 assert self._t_state is not None
-                dt = (state_time - self._t_state) / NS
-                if dt > 0.0:
-                    mid = self._t_state + (state_time - self._t_state) // 2
-                    motion, _ = self._motion(mid, fresh)
-                    self._stepper.step(min(dt, MAX_TICK_S), motion)
-                    self._integrated_s += min(dt, MAX_TICK_S)
-                    self._t_state = state_time
+                step_problem = self._integrate(state_time, fresh)
         except (ParameterError, FloatingPointError, ValueError) as error:
             self._stepper = None
             self.latest = None
             self._event(now, f"integration stopped: {error}; restarting from the next valid inputs")
         if self._stepper is not None:
-            output = self._output(state_time, now, fresh)
-            self.latest = output
-            out.extend(self._messages(output))
+            if self._last_output_ns is None or state_time > self._last_output_ns:
+                output = self._output(state_time, now, fresh, step_problem)
+                self.latest = output
+                self._last_output_ns = state_time
+                out.extend(self._messages(output))
         else:
             self.state = STATE_INVALID
             self.message = self._waiting_message(now)
@@ -546,14 +623,38 @@ class CompassPipeline:
             out.append((TOPIC_DIAGNOSTICS, self.diagnostics(now)))
         return out
 
+    def _integrate(self, state_time: int, fresh: bool) -> str:
+        """Step the compass from its state time to ``state_time`` (at most :data:`MAX_TICK_S`), in pieces
+        of at most :data:`MOTION_STEP_S`, each on the motion at its midpoint. Returns why the inputs did
+        not support the motion of some piece ("" if they did)."""
+        assert self._stepper is not None and self._t_state is not None
+        dt = state_time - self._t_state
+        if dt <= 0:
+            return ""
+        span = min(dt, int(MAX_TICK_S * NS))
+        pieces = min(MAX_MOTION_PIECES, max(1, math.ceil(span / (MOTION_STEP_S * NS) - 1e-9)))
+        begin = state_time - span if span < dt else self._t_state
+        problem = ""
+        for k in range(pieces):
+            a = begin + span * k // pieces
+            b = begin + span * (k + 1) // pieces
+            motion, _, piece_problem = self._motion(a + (b - a) // 2, fresh)
+            problem = problem or piece_problem
+            self._stepper.step((b - a) / NS, motion)
+        self._integrated_s += span / NS
+        self._t_state = state_time
+        return problem
+
     def _window_filled(self, state_time: int) -> bool:
         """True when the velocity fit at ``state_time`` is ready and its window is covered by samples on
         both sides: the start state then gets a consistent velocity and acceleration (an estimate
         extrapolated before the first sample would leave a lasting, undamped heading error)."""
         oldest = self.estimator.oldest_ns
-        if oldest is None or oldest > state_time - int(self.config.accel_window_s * NS) // 2:
+        half = int(self.config.accel_window_s * NS) // 2
+        if oldest is None or oldest + self._offset(self._vel_base) > state_time - half:
             return False
-        return self._velocity(state_time, True).ready
+        _, est, problem = self._motion(state_time, True)
+        return est.ready and not problem
 
     def _waiting_message(self, now: int) -> str:
         parts = []
@@ -584,10 +685,13 @@ class CompassPipeline:
         """(heading_accuracy_deg · sec φ)² in rad²."""
         return (math.radians(self.config.heading_accuracy_deg) / math.cos(latitude)) ** 2
 
-    def _output(self, t: int, now: int, fresh: bool) -> HeadingOutput:
-        """The compass reading at state time t (inputs judged at clock time ``now``)."""
+    def _output(self, t: int, now: int, fresh: bool, step_problem: str = "") -> HeadingOutput:
+        """The compass reading at state time t (inputs judged at clock time ``now``); ``step_problem``:
+        why the motion of the step to t was not supported by the inputs ("" if it was)."""
         assert self._stepper is not None
-        motion, est = self._motion(t, fresh)
+        motion, est, problem = self._motion(t, fresh)
+        if step_problem and not problem:
+            problem = f"step integrated on unsupported motion: {step_problem}"
         alpha, beta, gamma, delta = self._stepper.state
         eq = equilibrium(motion, self.params)
         psi, psi_rate = self._true_heading(t, motion, fresh)
@@ -603,9 +707,14 @@ class CompassPipeline:
         heading = (indicated - correction) % TWO_PI
         x1 = wrap_angle(alpha - eq.alpha_star)
         accuracy = math.radians(self.config.heading_accuracy_deg) / math.cos(motion.latitude)
+        self._problem = problem if fresh else ""
         if not fresh:
             self.state = STATE_INVALID if self._recent_rejection(now) else STATE_STALE
             variance = UNKNOWN_VARIANCE
+        elif problem:
+            self.state = STATE_DEGRADED
+            variance = UNKNOWN_VARIANCE
+            self._unsupported += 1
         else:
             variance = self.static_variance(motion.latitude) + self._torque_variance(motion.latitude)
             if self._recent_rejection(now) or not est.ready:
@@ -634,6 +743,7 @@ class CompassPipeline:
             correction=correction,
             latitude=motion.latitude,
             state=self.state,
+            supported=fresh and not problem,
         )
 
     def _alpha_star_rate(self, motion: MotionInput) -> float:
@@ -672,7 +782,9 @@ class CompassPipeline:
             )
             if self.config.correction == "auto":
                 parts.append("auto correction fell back to the uncorrected (indicated) heading")
-        if not est.ready:
+        if self._problem:
+            parts.append(f"heading not supported by the inputs (variance unknown): {self._problem}")
+        elif not est.ready:
             parts.append("acceleration estimator filling its window (acceleration taken as zero)")
         for source, (rx, reason) in sorted(self._last_reject.items()):
             if now - rx <= self.config.input_timeout_s * NS:
@@ -691,9 +803,10 @@ class CompassPipeline:
         status.message = f"{self.state}: {self.message}" if self.message != self.state else self.state
 
         def age(rx: int | None) -> str:
-            return "never" if rx is None else f"{(now - rx) / NS:.3f}"
+            return "never" if rx is None else f"{max(0, now - rx) / NS:.3f}"
 
-        est = self.estimator.estimate_at(now - self.delay_ns)
+        est = self.estimator.estimate_at(now - self.delay_ns - self._offset(self._vel_base))
+        lag = self.input_lag_s(now - self.delay_ns)
         out = self.latest if self._stepper is not None else None
         correction_active = self.config.correction
         if self.config.correction == "auto" and (out is None or not out.valid):
@@ -714,6 +827,10 @@ class CompassPipeline:
             "accel_window_s": f"{self.config.accel_window_s:g}",
             "accel_fit_order": str(self.config.accel_fit_order),
             "output_delay_s": f"{self.delay_ns / NS:g}",
+            "input_lag_s": "never" if lag is None else f"{lag:.3f}",
+            f"{self.config.velocity_source}_stamp_offset_s": f"{self._offset(self._vel_base) / NS:.3f}",
+            "fix_stamp_offset_s": f"{self._offset(self._fix_base) / NS:.3f}",
+            "unsupported_outputs": str(self._unsupported),
             "estimator_resets": str(self.estimator.resets),
             "out_of_order_dropped": str(self._out_of_order),
             "clock_jumps_back": str(self._clock_jumps),
@@ -727,6 +844,7 @@ class CompassPipeline:
                 {
                     "heading_deg": f"{math.degrees(out.heading):.4f}",
                     "heading_variance_rad2": f"{out.variance:.6e}",
+                    "supported": str(out.supported).lower(),
                     "alpha_rad": f"{out.alpha:.9e}",
                     "beta_rad": f"{out.beta:.9e}",
                     "gamma_rad": f"{out.gamma:.9e}",
