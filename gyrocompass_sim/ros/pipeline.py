@@ -43,6 +43,15 @@ Policy, in short (SI and radians throughout):
   stamp) is flagged: heading variance :data:`UNKNOWN_VARIANCE`, state ``degraded``, NMEA mode V, and
   the reason in the diagnostics. Tangent-line extrapolation is still used to keep integrating (for at
   most ``input_timeout_s`` beyond the newest sample), but never silently.
+- **Re-integration on late inputs.** The compass is undamped: a step integrated on extrapolated motion
+  would leave a lasting error in every later output. So at the first such step a copy of the state
+  before it is kept (a *shadow*), with every step taken since; as the late samples come in, the shadow
+  is integrated over those steps on them, and once it has caught up it replaces the tentative state.
+  Until then every output is flagged. Steps whose samples never come (a gap: later samples already
+  arrived past their windows) are integrated on the best estimate then available, as a gap always is;
+  a shadow more than :data:`CATCH_UP_S` behind is abandoned (reported). The latitude of a step comes
+  from the fix that was newest at its tick (stamp at most the tick time), so a re-integration gives what
+  a timely run gives.
 - Steps longer than :data:`MOTION_STEP_S` are integrated in pieces, each on the motion at its own
   midpoint, so a coarse tick (a clock jump, skipped ticks) integrates the motion, not one sample of it.
   A tick whose state time does not advance publishes no heading (no duplicate stamps).
@@ -59,6 +68,7 @@ Policy, in short (SI and radians throughout):
 from __future__ import annotations
 
 import bisect
+import copy
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -226,6 +236,10 @@ def parse_odom(msg: Odometry, receive_ns: int, twist_frame: str = "body") -> Vel
     return VelSample(_stamp_or_receive(msg.header.stamp, receive_ns), v_east, v_north, heading, -yaw_rate)
 
 
+def _fix_stamp(fix: FixSample) -> int:
+    return fix.stamp_ns
+
+
 def _least(current: int | None, value: int) -> int:
     """The one of ``current`` and ``value`` nearer zero (``current`` on a tie)."""
     return value if current is None or abs(value) < abs(current) else current
@@ -310,6 +324,30 @@ class HeadingOutput:
     supported: bool = True
 
 
+@dataclass
+class _Step:
+    """One step of the integration: its end (state time), whether the inputs were fresh, why they did
+    not support its motion ("" if they did), and the motion pieces it was integrated on."""
+
+    end: int
+    fresh: bool
+    problem: str
+    pieces: list[tuple[float, MotionInput]]
+
+
+@dataclass
+class _Shadow:
+    """The integration redone on the inputs as they arrive late: the state at ``t``, and the steps the
+    tentative integration has taken since."""
+
+    stepper: RealTimeStepper
+    t: int
+    integrated_s: float
+    steps: deque[_Step]
+    since: int
+    without_inputs: int = 0
+
+
 class CompassPipeline:
     """Acceleration estimator, real-time stepper, validity state machine and correction mode."""
 
@@ -331,6 +369,7 @@ class CompassPipeline:
         self._last_diag: int | None = None
         self._fix: FixSample | None = None
         self._fix_rx: int | None = None
+        self._fixes: deque[FixSample] = deque()  # recent valid fixes, by stamp
         self._vel_rx: int | None = None
         self._held: tuple[int, float, float] | None = None  # newest valid (stamp, v_E, v_N)
         # the (receive − stamp) [ns] nearest zero since the last reset: the time base of the stamps
@@ -340,6 +379,9 @@ class CompassPipeline:
         self._last_output_ns: int | None = None  # state time of the last heading published
         self._unsupported = 0
         self._problem = ""
+        self._shadow: _Shadow | None = None
+        self._reintegrations = 0
+        self._abandoned = 0
         self._cog: float | None = None
         self._rejected = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
         self._last_reject: dict[str, tuple[int, str]] = {}
@@ -373,6 +415,7 @@ class CompassPipeline:
             self.params = params
             self.constants = ModelConstants.from_parameters(params)
             self._stepper = None
+            self._shadow = None
             self._ff_cache = None
             self._event(self._last_tick, "physics parameters changed: integration restarted")
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
@@ -413,6 +456,12 @@ class CompassPipeline:
         jump_back_ns = int(self.estimator.jump_back_s * NS)
         if self._fix is not None and sample.stamp_ns < self._fix.stamp_ns - jump_back_ns:
             self._fix_base = None  # stamps jumped back (a looping bag): their time base is new
+            self._fixes.clear()
+        if self._fixes and sample.stamp_ns <= self._fixes[-1].stamp_ns:
+            self._fixes = deque(f for f in self._fixes if f.stamp_ns < sample.stamp_ns)
+        self._fixes.append(sample)
+        while self._fixes[0].stamp_ns < sample.stamp_ns - int(self._keep_s(self.config) * NS):
+            self._fixes.popleft()
         self._fix, self._fix_rx = sample, int(receive_ns)
         self._fix_base = _least(self._fix_base, int(receive_ns) - sample.stamp_ns)
         return None
@@ -491,20 +540,34 @@ class CompassPipeline:
         stamp, v_east, v_north = self._held
         return VelocityEstimate(stamp, v_east, v_north, 0.0, 0.0, False, False, 0)
 
-    def _motion(self, t: int, fresh: bool) -> tuple[MotionInput, VelocityEstimate, str]:
+    def _fix_for(self, as_of: int) -> FixSample:
+        """The fix that was the newest at the tick of state time ``as_of`` (stamp ≤ as_of + delay on the
+        clock), or the oldest kept if all are newer."""
+        assert self._fix is not None
+        limit = as_of + self.delay_ns - self._offset(self._fix_base)
+        if not self._fixes or self._fix.stamp_ns <= limit:
+            return self._fix
+        i = bisect.bisect_right(self._fixes, limit, key=_fix_stamp)
+        return self._fixes[max(0, i - 1)]
+
+    def _motion(
+        self, t: int, fresh: bool, as_of: int | None = None
+    ) -> tuple[MotionInput, VelocityEstimate, str]:
         """The ship's motion at state time t (held when not fresh), its estimate, and why the inputs do
-        not support it ("" when they do; always "" when not fresh: stale is flagged as such)."""
+        not support it ("" when they do; always "" when not fresh: stale is flagged as such). ``as_of``:
+        the state time of the tick it is for (default t), which chooses the fix."""
         assert self._fix is not None and self._fix_rx is not None
+        fix = self._fix_for(t if as_of is None else as_of)
         est = self._velocity(t, fresh)
         if fresh and est.ready:
             v_east, v_north, a_east, a_north = est.v_east, est.v_north, est.a_east, est.a_north
         else:
             v_east, v_north, a_east, a_north = est.v_east, est.v_north, 0.0, 0.0
         problem = ""
-        latitude = self._fix.latitude
+        latitude = fix.latitude
         if fresh:
             timeout = self.config.input_timeout_s
-            tau_fix = (t - self._offset(self._fix_base) - self._fix.stamp_ns) / NS
+            tau_fix = (t - self._offset(self._fix_base) - fix.stamp_ns) / NS
             if tau_fix <= timeout:
                 limit = self.params.latitude_limit - 1e-9
                 latitude = min(max(latitude + v_north * tau_fix / self.params.earth.radius, -limit), limit)
@@ -548,6 +611,8 @@ class CompassPipeline:
         # The last valid inputs stand for the jump time now (their stamps belong to the old timeline).
         if self._fix is not None:
             self._fix, self._fix_rx = FixSample(now, self._fix.latitude), now
+            self._fixes = deque([self._fix])
+        self._shadow = None
         if self._held is not None:
             self._held, self._vel_rx = (now, self._held[1], self._held[2]), now
         self._fix_base = self._vel_base = None
@@ -604,8 +669,14 @@ class CompassPipeline:
             else:
                 assert self._t_state is not None
                 step_problem = self._integrate(state_time, fresh)
+                if self._shadow is not None and not step_problem:
+                    step_problem = (
+                        f"{(self._t_state - self._shadow.t) / NS:.1f} s of it on extrapolated motion, "
+                        "re-integrating as the late inputs arrive"
+                    )
         except (ParameterError, FloatingPointError, ValueError) as error:
             self._stepper = None
+            self._shadow = None
             self.latest = None
             self._event(now, f"integration stopped: {error}; restarting from the next valid inputs")
         if self._stepper is not None:
@@ -623,27 +694,89 @@ class CompassPipeline:
             out.append((TOPIC_DIAGNOSTICS, self.diagnostics(now)))
         return out
 
+    def _pieces(self, t0: int, t1: int) -> list[tuple[int, int]]:
+        """The pieces (≤ MOTION_STEP_S, at most MAX_MOTION_PIECES) of the step from t0 to t1 (the last
+        MAX_TICK_S of it) [ns]."""
+        dt = t1 - t0
+        span = min(dt, int(MAX_TICK_S * NS))
+        n = min(MAX_MOTION_PIECES, max(1, math.ceil(span / (MOTION_STEP_S * NS) - 1e-9)))
+        begin = t1 - span if span < dt else t0
+        return [(begin + span * k // n, begin + span * (k + 1) // n) for k in range(n)]
+
+    def _step_motion(self, t0: int, t1: int, fresh: bool) -> tuple[list[tuple[float, MotionInput]], str]:
+        """The pieces of the step t0 -> t1 as (length [s], motion at the midpoint), and why the inputs did
+        not support some piece's motion ("" if they did)."""
+        pieces, problem = [], ""
+        for a, b in self._pieces(t0, t1):
+            motion, _, piece_problem = self._motion(a + (b - a) // 2, fresh, as_of=t1)
+            problem = problem or piece_problem
+            pieces.append(((b - a) / NS, motion))
+        return pieces, problem
+
+    @staticmethod
+    def _run(stepper: RealTimeStepper, pieces: list[tuple[float, MotionInput]]) -> float:
+        for dt, motion in pieces:
+            stepper.step(dt, motion)
+        return sum(dt for dt, _ in pieces)
+
     def _integrate(self, state_time: int, fresh: bool) -> str:
         """Step the compass from its state time to ``state_time`` (at most :data:`MAX_TICK_S`), in pieces
-        of at most :data:`MOTION_STEP_S`, each on the motion at its midpoint. Returns why the inputs did
-        not support the motion of some piece ("" if they did)."""
+        of at most :data:`MOTION_STEP_S`, each on the motion at its midpoint; keep or advance the shadow.
+        Returns why the inputs did not support the motion of some piece ("" if they did)."""
         assert self._stepper is not None and self._t_state is not None
-        dt = state_time - self._t_state
-        if dt <= 0:
+        if state_time <= self._t_state:
             return ""
-        span = min(dt, int(MAX_TICK_S * NS))
-        pieces = min(MAX_MOTION_PIECES, max(1, math.ceil(span / (MOTION_STEP_S * NS) - 1e-9)))
-        begin = state_time - span if span < dt else self._t_state
-        problem = ""
-        for k in range(pieces):
-            a = begin + span * k // pieces
-            b = begin + span * (k + 1) // pieces
-            motion, _, piece_problem = self._motion(a + (b - a) // 2, fresh)
-            problem = problem or piece_problem
-            self._stepper.step((b - a) / NS, motion)
-        self._integrated_s += span / NS
+        pieces, problem = self._step_motion(self._t_state, state_time, fresh)
+        if problem and self._shadow is None:
+            self._shadow = _Shadow(
+                copy.deepcopy(self._stepper), self._t_state, self._integrated_s, deque(), self._t_state
+            )
+        self._integrated_s += self._run(self._stepper, pieces)
         self._t_state = state_time
+        if self._shadow is not None:
+            self._shadow.steps.append(_Step(state_time, fresh, problem, pieces))
+            self._advance_shadow(state_time)
         return problem
+
+    def _advance_shadow(self, state_time: int) -> None:
+        """Integrate the shadow over the steps whose inputs are in now; once it has caught up, it replaces
+        the tentative state. A step is redone on the inputs if they did not support it when it was taken
+        (and were fresh); it waits while the samples for it may still come (none yet past its windows)."""
+        shadow = self._shadow
+        assert shadow is not None
+        if state_time - shadow.t > int(CATCH_UP_S * NS):
+            self._shadow = None
+            self._abandoned += 1
+            self._event(
+                state_time + self.delay_ns,
+                f"late inputs not in after {CATCH_UP_S:g} s: the integration since "
+                f"{shadow.since / NS:.3f} s stays on the extrapolated motion",
+            )
+            return
+        half = int(self.config.accel_window_s * NS) // 2
+        newest = self.estimator.newest_ns
+        newest_clock = None if newest is None else newest + self._offset(self._vel_base)
+        while shadow.steps:
+            step = shadow.steps[0]
+            pieces = step.pieces
+            if step.problem and step.fresh:
+                pieces, problem = self._step_motion(shadow.t, step.end, True)
+                if problem:
+                    if newest_clock is None or newest_clock < step.end + half:
+                        return  # its samples may still come
+                    shadow.without_inputs += 1  # a gap: the best estimate there is
+            shadow.integrated_s += self._run(shadow.stepper, pieces)
+            shadow.t = step.end
+            shadow.steps.popleft()
+        self._stepper, self._integrated_s = shadow.stepper, shadow.integrated_s
+        self._shadow = None
+        self._reintegrations += 1
+        gap = f" ({shadow.without_inputs} steps without their samples)" if shadow.without_inputs else ""
+        self._event(
+            state_time + self.delay_ns,
+            f"re-integrated {(state_time - shadow.since) / NS:.1f} s from {shadow.since / NS:.3f} s on the "
+            f"late inputs{gap}",
+        )
 
     def _window_filled(self, state_time: int) -> bool:
         """True when the velocity fit at ``state_time`` is ready and its window is covered by samples on
@@ -831,6 +964,11 @@ class CompassPipeline:
             f"{self.config.velocity_source}_stamp_offset_s": f"{self._offset(self._vel_base) / NS:.3f}",
             "fix_stamp_offset_s": f"{self._offset(self._fix_base) / NS:.3f}",
             "unsupported_outputs": str(self._unsupported),
+            "reintegrating_s": "0"
+            if self._shadow is None or self._t_state is None
+            else f"{(self._t_state - self._shadow.t) / NS:.3f}",
+            "reintegrations": str(self._reintegrations),
+            "reintegrations_abandoned": str(self._abandoned),
             "estimator_resets": str(self.estimator.resets),
             "out_of_order_dropped": str(self._out_of_order),
             "clock_jumps_back": str(self._clock_jumps),
