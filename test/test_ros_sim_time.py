@@ -58,11 +58,12 @@ def context():
 
 
 def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
-    """Inputs at 5 Hz of sim time; /clock advances 1 s per update (100 Hz wall x 100), so the compass
-    ticks once per sim second and holds the motion at mid-step. Pipeline-level runs of exactly this
-    sampling agree with simulate() to 0.05' away from the kink at the start of the turn and to 0.5'
-    in x1 overall (see test_ros_pipeline); DDS may in addition drop best-effort samples, which the
-    quadratic fit over 20 samples absorbs. Tolerances: 0.2' away from the kink, 1.5' in x1 overall,
+    """Inputs at 5 Hz of sim time; /clock advances 1 s per update (100 Hz wall x 100), and the compass
+    ticks on its 10 Hz grid of sim time all the same: ten outputs per /clock step, one per 0.1 s of
+    state time (it used to tick once per step, holding the motion over the whole second). Pipeline-level
+    runs of this sampling agree with simulate() to 0.05' away from the kink at the start of the turn and
+    to 0.5' in x1 overall (see test_ros_pipeline); DDS may in addition drop best-effort samples, which
+    the quadratic fit over 20 samples absorbs. Tolerances: 0.2' away from the kink, 1.5' in x1 overall,
     against a ballistic deviation peaking at ~14'."""
     params_file = tmp_path / "compass.yaml"
     params_file.write_text(
@@ -82,8 +83,8 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     headings, deviations = [], []
-    node.create_subscription(Imu, "heading", headings.append, 200)
-    node.create_subscription(Vector3Stamped, "heading/deviation", deviations.append, 200)
+    node.create_subscription(Imu, "heading", headings.append, 1000)
+    node.create_subscription(Vector3Stamped, "heading/deviation", deviations.append, 1000)
     ship = None
     try:
         deadline = time.monotonic() + 30.0
@@ -147,7 +148,8 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
                 (t, imu_heading(msg) - ref.heading_corrected[i], by_stamp[stamp].vector.y - ref.x[0, i])
             )
     rows = np.array(rows)
-    assert len(rows) > 0.9 * DURATION_S, len(rows)  # about one output per sim second
+    assert len(rows) > 0.99 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
+    assert np.all(np.diff(rows[:, 0]) == pytest.approx(0.1, abs=1e-6))  # consecutive, none skipped
     t, d_heading, d_x1 = rows[:, 0], np.array([wrap_angle(v) for v in rows[:, 1]]), rows[:, 2]
     away = np.abs(t - TURN_START_S) > 4.0
     report = (
