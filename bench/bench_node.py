@@ -5,7 +5,10 @@
    in the same run. CPU from /proc/<pid>/stat (utime + stime) sampled every second; missed ticks
    from the stamps of the received headings (interval > 1.5 periods) and the node's own count.
 2. Sim time: a 30-minute circulation with ship_motion_node driving /clock, both nodes on sim time;
-   the achieved speed-up = 1800 s / wall time until the compass has published the last state.
+   the achieved speed-up = 1800 s / wall time until the compass has published the last state. The
+   compass ticks on its 10 Hz grid of sim time whatever the /clock step: the node's own diagnostics give
+   its ticks (expected 10 per sim second), the grid points it skipped, the most it ran in one callback
+   and the outputs it flagged as not supported by its inputs.
 
 With ``--bag`` the compass of part 1 also records its inputs and outputs (parameter ``bag_path``, into a
 temporary folder): the CPU figure then includes the recording, and the bag's message count is checked
@@ -184,6 +187,8 @@ def sim_time(speedup, duration=1800.0):
     executor.add_node(node)
     last = [0]
     node.create_subscription(Imu, "heading", lambda m: last.__setitem__(0, stamp_to_ns(m.header.stamp)), 200)
+    diags = []
+    node.create_subscription(DiagnosticArray, "diagnostics", diags.append, 100)
     ship = None
     try:
         while node.count_publishers("heading") < 1:
@@ -219,6 +224,7 @@ def sim_time(speedup, duration=1800.0):
                 t_start = time.monotonic()
         wall = time.monotonic() - t_start
         out, _ = ship.communicate(timeout=60)
+        spin_for(executor, 0.5)  # the last diagnostics
     finally:
         if ship is not None:
             stop(ship)
@@ -231,6 +237,9 @@ def sim_time(speedup, duration=1800.0):
         f"sim time, 30-min circulation, requested {speedup:g}x: compass output {sim:.0f} s of sim time in "
         f"{wall:.1f} s wall = {sim / wall:.0f}x; ship: {reported[0].split(': ', 1)[-1] if reported else '?'}"
     )
+    values = {kv.key: kv.value for kv in diags[-1].status[0].values} if diags else {}
+    keys = ("ticks", "skipped_ticks", "ticks_per_callback_max", "unsupported_outputs", "reintegrations")
+    print("  node: " + ", ".join(f"{k} {values.get(k, '?')}" for k in keys) + f" (10 Hz of {duration:g} s)")
 
 
 def main():

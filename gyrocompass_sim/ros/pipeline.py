@@ -120,7 +120,7 @@ MOTION_STEP_S = 1.0
 """Longest piece of a step integrated on one motion sample (its midpoint) [s]; longer steps are split."""
 MAX_MOTION_PIECES = 100
 """At most this many pieces per step (a long clock jump is integrated in pieces of 36 s at most)."""
-CATCH_UP_S = 60.0
+CATCH_UP_S = 300.0
 """Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
 running behind the clock (a node catching up on sim-time grid points) still find their windows."""
 
