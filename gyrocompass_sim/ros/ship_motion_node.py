@@ -38,6 +38,13 @@ from ..core.params import EarthConstants, ParameterError
 from .messages import fix_message, odom_message, vel_message
 from .pipeline import NS, ns_to_stamp
 
+START_GRACE_S = 1.0
+"""Wall seconds scenario time 0 is held after ``wait_for_subscribers`` is met. DDS matching is not
+symmetric: this publisher counts a subscription as soon as it has discovered it, but the subscriber may
+discover this publisher later, and samples sent in between never reach it (seen: a recorder missing the
+first 6.7 s of a 100x run while the compass node got them, so that compare re-simulated from the wrong
+motion)."""
+
 # name, default, description, (low, high) or None
 SHIP_PARAMETERS: tuple[tuple[str, Any, str, tuple[float, float] | None], ...] = (
     ("scenario", "circulation", f"one of {', '.join(SCENARIOS)}", None),
@@ -71,7 +78,8 @@ SHIP_PARAMETERS: tuple[tuple[str, Any, str, tuple[float, float] | None], ...] = 
     (
         "wait_for_subscribers",
         0,
-        "hold scenario time 0 until fix and vel/odom each have this many subscribers",
+        "hold scenario time 0 until fix and vel/odom each have this many subscribers, then 1 s (wall) more "
+        "for them to match this publisher too",
         None,
     ),
     ("frame_id", "gps", "frame_id of fix and vel", None),
@@ -160,6 +168,7 @@ class ShipMotionNode(Node):
         self.rng = np.random.default_rng(int(self.values["seed"]))
         self.done = False
         self.started = False
+        self._matched_at: float | None = None
         self.samples = 0
         self.fix_pub = self.create_publisher(NavSatFix, "fix", 10)
         self.vel_pub = self.create_publisher(TwistStamped, "vel", 10)
@@ -197,10 +206,17 @@ class ShipMotionNode(Node):
             return True
         needed = int(self.values["wait_for_subscribers"])
         velocity = max(self.vel_pub.get_subscription_count(), self.odom_pub.get_subscription_count())
-        self.started = needed <= 0 or (self.fix_pub.get_subscription_count() >= needed and velocity >= needed)
-        if self.started:
-            self.wall_start = time.monotonic()
-        return self.started
+        if needed > 0:
+            if self.fix_pub.get_subscription_count() < needed or velocity < needed:
+                self._matched_at = None
+                return False
+            if self._matched_at is None:
+                self._matched_at = time.monotonic()
+            if time.monotonic() - self._matched_at < START_GRACE_S:
+                return False
+        self.started = True
+        self.wall_start = time.monotonic()
+        return True
 
     def _on_clock_step(self) -> None:
         if self.done:
