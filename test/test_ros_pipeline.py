@@ -754,3 +754,28 @@ def test_nmea_sentences_decode_with_verified_checksums():
     assert float(rot.rate_of_turn) == pytest.approx(-30.0) and rot.status == "A"  # −0.5 °/s = −30 °/min
     with pytest.raises(pynmea2.ChecksumError):
         pynmea2.parse(sentences[0].strip()[:-2] + "00", check=True)
+
+
+def test_changing_the_fit_window_while_running_flags_until_it_refills_and_never_raises():
+    """accel_window_s changed at run time: a new, empty estimator. Inputs then pause for 3 s (within the
+    10 s timeout): the compass keeps integrating on the last velocity (it used to raise AssertionError
+    out of tick: the held velocity was cleared with the estimator), flagged as not supported, and is
+    supported again once the new 6 s window has samples on both sides of the state time."""
+    pipe = CompassPipeline(PipelineConfig(input_timeout_s=10.0))
+    for k in range(100):
+        t = T0 + k * NS // 10
+        feed(pipe, t, LAT, 10.0, 0.0)
+        pipe.tick(t)
+    assert pipe.latest.supported
+    pipe.configure(pipe.config.replace(accel_window_s=6.0))
+    for k in range(100, 130):  # no inputs
+        pipe.tick(T0 + k * NS // 10)
+    assert not pipe.latest.supported and pipe.latest.variance == UNKNOWN_VARIANCE
+    assert pipe.state == "degraded" and "not supported" in pipe.message
+    for k in range(130, 250):
+        t = T0 + k * NS // 10
+        feed(pipe, t, LAT, 10.0, 0.0)
+        pipe.tick(t)
+    assert pipe.latest.supported and pipe.latest.variance < 1e-3
+    # steady course at rest on the velocity: the steady state is kept through it all
+    assert pipe.latest.alpha == pytest.approx(steady_start(MotionInput(LAT, 10.0, 0.0), PARAMS)[0], abs=1e-9)

@@ -28,7 +28,7 @@ Policy, in short (SI and radians throughout):
 - Each tick advances the state to the **state time** ``now − accel_window_s/2 − input_latency_s``
   (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.ros.accel`, with an
   allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
-  last fix propagated by φ' = v_N/R, velocity and acceleration from the
+  fix that was newest at the tick, propagated by φ' = v_N/R, velocity and acceleration from the
   same fit. Every output is stamped with the state time it describes.
 - **Time bases.** Stamps are taken to be on the node clock unless even the sample that agreed best with
   it since the last reset (the smallest |receive − stamp|) was off by more than ``input_timeout_s`` (a
@@ -419,9 +419,9 @@ class CompassPipeline:
             self._ff_cache = None
             self._event(self._last_tick, "physics parameters changed: integration restarted")
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
-            self.estimator = self._new_estimator()
-            self._held = None
+            self.estimator = self._new_estimator()  # empty: outputs flagged until its window fills
             self._vel_base = None
+            self._shadow = None  # its steps could not be redone without the old samples
         self.delay_ns = self._delay_ns(config)
         if self._keep_s(old) != self._keep_s(config):
             self._odom_heading = HeadingHistory(self._keep_s(config))
