@@ -184,9 +184,11 @@ class GyrocompassNode(Node):
                 self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / config.rate_hz, self._on_tick)
             self._last_tick_ns = None
-            self._period_ns = int(round(NS / config.rate_hz))
+            period = int(round(NS / config.rate_hz))
             if self._next_grid_ns is not None:  # continue on the new grid, after the last tick
-                self._next_grid_ns = (self._next_grid_ns // self._period_ns + 1) * self._period_ns
+                last_ticked = self._next_grid_ns - self._period_ns
+                self._next_grid_ns = (last_ticked // period + 1) * period
+            self._period_ns = period
         if old is None or old.velocity_source != config.velocity_source:
             for sub in self._subscriptions_in:
                 self.destroy_subscription(sub)
