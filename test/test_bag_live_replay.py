@@ -1,12 +1,13 @@
 """Live node against offline replay (issue 4): the same recorded inputs give the same compass.
 
-``ship_motion_node`` drives ``/clock`` (50× real time) through 5 minutes of the paper's circulation at
-60°; ``gyrocompass_node`` (sim time) records its inputs and outputs with ``bag_path``. ``replay`` then
-runs the recorded inputs through the model offline. The live node ticks when ``/clock`` steps (every
-0.5 s of sim time here) and the replay on the grid of the bag clock, so their state times differ by a
-fraction of a step: the ballistic deviations are compared at the live stamps after interpolating the
-replay linearly (error ≈ x1''·h²/8 ≈ 1e-8 rad for h = 0.5 s), and the different RK4 step partitions add
-~1e-9 rad. Tolerance 1e-6 rad (0.2″), against an x1 of arcminutes.
+``ship_motion_node`` drives ``/clock`` (50× real time, 0.5 s steps) through 5 minutes of the paper's
+circulation at 60°; ``gyrocompass_node`` (sim time, 2 Hz) records its inputs and outputs with
+``bag_path``. ``replay`` then runs the recorded inputs through the model offline. Both tick on the grid
+k/rate_hz of sim time, but the live grid starts where the node's clock started and the replay's at the
+bag clock's grid, so state times can differ by a fraction of a tick: the ballistic deviations are
+compared at the live stamps after interpolating the replay linearly (error ≈ x1''·h²/8 ≈ 1e-8 rad for
+h = 0.5 s), and the different RK4 step partitions add ~1e-9 rad. Tolerance 1e-6 rad (0.2″), against an
+x1 of arcminutes.
 """
 
 import os
