@@ -29,9 +29,7 @@ the bag's message count and unflushed messages.
 
 from __future__ import annotations
 
-import signal
 import sys
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -50,6 +48,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 
 from ..bag.bagio import BagError, BagWriter
 from ..core.params import ParameterError
+from ..signals import StopFlag
 from . import nmea
 from .parameters import SPECS, ParameterSpec, PipelineConfig, validate_parameter
 from .pipeline import (
@@ -417,36 +416,13 @@ def _msgtype(kind: type) -> str:
     return f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
 
 
-class _StopRequest:
-    """SIGINT/SIGTERM handlers that only set a flag (restored on exit).
-
-    rclpy's own handlers would shut the context down and re-raise KeyboardInterrupt at an arbitrary
-    point, possibly between publishing a message and writing it to the bag; with these the callback
-    in progress completes and the spin loop ends at its next turn.
-    """
-
-    def __init__(self) -> None:
-        self.reason = ""
-        self._previous: dict[int, Any] = {}
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.reason = signal.Signals(signum).name
-
-    def __enter__(self) -> _StopRequest:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._previous[signum] = signal.signal(signum, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for signum, previous in self._previous.items():
-            signal.signal(signum, previous)
-
-
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``gyrocompass_node`` console script: 0 after SIGINT/SIGTERM, 2 on a bad
     parameter or bag path (one line on stderr)."""
     code = 0
-    with _StopRequest() as stop:
+    # Flag-only SIGINT/SIGTERM handlers (rclpy's would raise KeyboardInterrupt at an arbitrary point,
+    # possibly between publishing a message and writing it to the bag): the spin loop ends at its next turn.
+    with StopFlag() as stop:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = None
         executor = None
