@@ -1,6 +1,5 @@
 """Shared test setup: DDS traffic stays on this machine (modules set their own ROS_DOMAIN_ID)."""
 
-import os
+from local_dds import local_dds_env
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_LOCALHOST_ONLY"] = "1"
+local_dds_env()

@@ -16,10 +16,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+from local_dds import local_dds_env
+
 DOMAIN_ID = 81
-os.environ.update(
-    {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOCALHOST_ONLY": "1", "ROS_DOMAIN_ID": str(DOMAIN_ID)}
-)
+local_dds_env(DOMAIN_ID)
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 
 import pytest
+from local_dds import local_dds_env  # noqa: E402
 
-ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOCALHOST_ONLY": "1"}
-os.environ.update(ROS_ENV)  # the domain is set per test (Graph), and restored afterwards
+ROS_ENV = local_dds_env()  # the domain is set per test (Graph), and restored afterwards
 
 rclpy = pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) not installed")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402

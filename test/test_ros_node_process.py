@@ -10,13 +10,10 @@ import sys
 import time
 from pathlib import Path
 
+from local_dds import local_dds_env
+
 DOMAIN_ID = 22
-ROS_ENV = {
-    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-    "ROS_LOCALHOST_ONLY": "1",
-    "ROS_DOMAIN_ID": str(DOMAIN_ID),
-}
-os.environ.update(ROS_ENV)
+ROS_ENV = local_dds_env(DOMAIN_ID)  # before rclpy is imported
 
 import pytest  # noqa: E402
 
