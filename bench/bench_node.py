@@ -41,7 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
-from gyrocompass_sim.ros.pipeline import stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import stamp_to_ns  # noqa: E402
 
 BIN = Path(sys.executable).parent
 TICKS_PER_S = os.sysconf("SC_CLK_TCK")

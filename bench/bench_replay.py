@@ -20,7 +20,7 @@ from pathlib import Path
 from gyrocompass_sim.bag.bagio import deserialize, read_bag
 from gyrocompass_sim.bag.generate import write_inputs
 from gyrocompass_sim.bag.replay import replay
-from gyrocompass_sim.ros.pipeline import PipelineConfig
+from gyrocompass_sim.sensor.config import PipelineConfig
 
 
 def main() -> None:

@@ -16,22 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from .core import (
-    Circulation,
     CompassParameters,
     MotionInput,
-    ParameterError,
     SimulationResult,
-    SteadyCourse,
-    course_change,
     equilibrium,
     fixed_foundation,
     monte_carlo,
     resolve,
     simulate,
-    speed_change,
 )
 from .core.motion import Scenario
 from .core.params import check_range
+from .core.scenarios import ScenarioSpec
 from .progress import Progress
 
 SIMULATE_COLUMNS = (
@@ -165,25 +161,32 @@ def cmd_theory(args: argparse.Namespace) -> int:
     return 0
 
 
+SCENARIO_FLAGS = {
+    "scenario": "--scenario",
+    "speed_mps": "--speed",
+    "course_deg": "--initial-course-deg",
+    "turn_rate_rad_s": "--turn-rate",
+    "final_speed_mps": "--final-speed",
+    "acceleration_mps2": "--acceleration",
+    "final_course_deg": "--final-course-deg",
+    "start_time_s": "--change-time",
+}
+"""The ``simulate`` flag of each :class:`ScenarioSpec` field."""
+
+
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """The ship-motion scenario selected on the command line."""
-    speed = check_range("--speed", args.speed, 0.0, None, unit=" m/s")
-    course = math.radians(check_range("--initial-course-deg", args.initial_course_deg, -360.0, 360.0))
-    change_time = check_range("--change-time", args.change_time, 0.0, None, unit=" s")
-    if args.scenario == "circulation":
-        turn_rate = check_range("--turn-rate", args.turn_rate, -1.0, 1.0, unit=" rad/s")
-        return Circulation(speed, course, turn_rate, change_time)
-    if args.scenario == "steady":
-        return SteadyCourse(speed, course)
-    if args.scenario == "speed-change":
-        final = check_range("--final-speed", args.final_speed, 0.0, None, unit=" m/s")
-        accel = check_range("--acceleration", args.acceleration, 0.0, None, low_open=True, unit=" m/s^2")
-        return speed_change(course, speed, final, accel, change_time)
-    if args.scenario == "course-change":
-        final = math.radians(check_range("--final-course-deg", args.final_course_deg, -360.0, 360.0))
-        rate = check_range("--turn-rate", abs(args.turn_rate), 0.0, 1.0, low_open=True, unit=" rad/s")
-        return course_change(speed, course, final, rate, change_time)
-    raise ParameterError(f"--scenario = {args.scenario!r} is not known")
+    """The ship-motion scenario selected on the command line (the core's one factory)."""
+    spec = ScenarioSpec(
+        scenario=args.scenario,
+        speed_mps=args.speed,
+        course_deg=args.initial_course_deg,
+        turn_rate_rad_s=args.turn_rate,
+        final_speed_mps=args.final_speed,
+        acceleration_mps2=args.acceleration,
+        final_course_deg=args.final_course_deg,
+        start_time_s=args.change_time,
+    )
+    return spec.build(SCENARIO_FLAGS)
 
 
 def _check_speed_has_equilibrium(
@@ -303,15 +306,32 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         choices=("circulation", "steady", "speed-change", "course-change"),
         default="circulation",
     )
-    p.add_argument("--speed", type=float, default=15.0, help="(initial) speed [m/s]")
+    spec = ScenarioSpec()
+    p.add_argument("--speed", type=float, default=spec.speed_mps, help="(initial) speed [m/s]")
     p.add_argument(
-        "--turn-rate", type=float, default=0.01745, help="turn rate w [rad/s]; circulation ψ = ψ0 − w t"
+        "--turn-rate",
+        type=float,
+        default=spec.turn_rate_rad_s,
+        help="turn rate w [rad/s]; circulation ψ = ψ0 − w t; course-change |w| > 0",
     )
-    p.add_argument("--initial-course-deg", type=float, default=90.0, help="initial course ψ0 [deg]")
-    p.add_argument("--final-speed", type=float, default=0.0, help="speed-change: final speed [m/s]")
-    p.add_argument("--acceleration", type=float, default=0.05, help="speed-change: |dv/dt| [m/s²]")
-    p.add_argument("--final-course-deg", type=float, default=0.0, help="course-change: final course [deg]")
-    p.add_argument("--change-time", type=float, default=0.0, help="time the manoeuvre starts [s]")
+    p.add_argument(
+        "--initial-course-deg", type=float, default=spec.course_deg, help="initial course ψ0 [deg]"
+    )
+    p.add_argument(
+        "--final-speed", type=float, default=spec.final_speed_mps, help="speed-change: final speed [m/s]"
+    )
+    p.add_argument(
+        "--acceleration", type=float, default=spec.acceleration_mps2, help="speed-change: |dv/dt| [m/s²]"
+    )
+    p.add_argument(
+        "--final-course-deg",
+        type=float,
+        default=spec.final_course_deg,
+        help="course-change: final course [deg]",
+    )
+    p.add_argument(
+        "--change-time", type=float, default=spec.start_time_s, help="time the manoeuvre starts [s]"
+    )
     p.add_argument("--duration", type=float, default=1800.0, help="simulated time [s]")
     p.add_argument("--output-interval", type=float, default=10.0, help="CSV row spacing [s]")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")

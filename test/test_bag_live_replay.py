@@ -28,7 +28,7 @@ pytest.importorskip("rclpy")
 
 from gyrocompass_sim.bag.compare import load  # noqa: E402
 from gyrocompass_sim.bag.replay import replay  # noqa: E402
-from gyrocompass_sim.ros.pipeline import PipelineConfig  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
 
 BIN = Path(sys.executable).parent
 NODE_PARAMS = {"start": "zero", "design_latitude_deg": 60.0, "rate_hz": 2.0, "publish_true_heading": False}

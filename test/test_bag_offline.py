@@ -17,7 +17,7 @@ from gyrocompass_sim.bag.compare import compare, load, write_report  # noqa: E40
 from gyrocompass_sim.bag.generate import write_inputs  # noqa: E402
 from gyrocompass_sim.bag.replay import replay  # noqa: E402
 from gyrocompass_sim.core import fixed_foundation, roitenberg1964  # noqa: E402
-from gyrocompass_sim.ros.pipeline import PipelineConfig  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
 
 BAGS = Path(__file__).resolve().parent.parent / "bags"
 SAMPLE_BAGS = [

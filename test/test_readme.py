@@ -22,7 +22,7 @@ def test_every_cli_subcommand_and_flag_is_documented():
 
 
 def test_every_node_parameter_is_documented():
-    from gyrocompass_sim.ros.parameters import SPECS
+    from gyrocompass_sim.sensor.config import SPECS
 
     for spec in SPECS:
         assert f"`{spec.name}`" in README, spec.name

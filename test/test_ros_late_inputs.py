@@ -35,13 +35,13 @@ import numpy as np  # noqa: E402
 
 from gyrocompass_sim.bag.compare import FLAGGED_VARIANCE  # noqa: E402
 from gyrocompass_sim.core import Circulation, MotionInput, resolve, simulate, velocity_deviation, wrap_angle  # noqa: E402
-from gyrocompass_sim.ros.messages import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.ros.parameters import PipelineConfig  # noqa: E402
-from gyrocompass_sim.ros.pipeline import (  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
+from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
     TOPIC_DEVIATION,
     TOPIC_DIAGNOSTICS,
     TOPIC_HEADING,
-    CompassPipeline,
     imu_heading,
     stamp_to_ns,
 )
@@ -134,7 +134,7 @@ def errors(rows):
 
 
 def test_late_and_dropped_inputs_give_outputs_right_or_flagged():
-    pipe = CompassPipeline(PipelineConfig(start="zero", publish_true_heading=False))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", start="zero", publish_true_heading=False))
     rows, lateness, dropped, widest = deliver(pipe)
     # The measured conditions are there: samples up to 4.9 s late (beyond input_timeout_s = 2 s, the
     # old trigger, and beyond the 2.5 s delay), dropped by the full queue, ticks up to 3.2 s apart.
@@ -170,7 +170,9 @@ def test_late_and_dropped_inputs_give_outputs_right_or_flagged():
 
 def test_on_time_delivery_of_the_same_scenario_is_all_right_and_unflagged():
     """The same run without the overload: nothing flagged, the same tolerances hold (the baseline)."""
-    rows, lateness, dropped, _ = deliver(CompassPipeline(PipelineConfig(start="zero")), late=False)
+    rows, lateness, dropped, _ = deliver(
+        CompassPipeline(PipelineConfig(output_time="state", start="zero")), late=False
+    )
     assert lateness == 0.0 and dropped == 0
     d_heading, d_alpha_star, d_x1, _ = errors(rows)
     assert np.all(rows[:, 4] < FLAGGED_VARIANCE)
@@ -184,7 +186,7 @@ def test_stamps_in_another_time_base_are_mapped_not_mistaken_for_late():
     compass is exactly the on-time one: same stamps (node clock), same values, nothing flagged."""
 
     def run(stamp_offset_ns):
-        pipe, rows = CompassPipeline(PipelineConfig()), []
+        pipe, rows = CompassPipeline(PipelineConfig(output_time="state")), []
         for k in range(601):
             now = T0 + k * NS // 10
             v = SCENARIO.velocity(k / 10)

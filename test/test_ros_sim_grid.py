@@ -31,12 +31,12 @@ from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve  # noqa: E402
 from gyrocompass_sim.ros.gyrocompass_node import MAX_TICKS_PER_CALLBACK, GyrocompassNode  # noqa: E402
-from gyrocompass_sim.ros.messages import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.ros.parameters import PipelineConfig  # noqa: E402
-from gyrocompass_sim.ros.pipeline import (  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
+from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
     TOPIC_DEVIATION,
     TOPIC_HEADING,
-    CompassPipeline,
     ns_to_stamp,
     stamp_to_ns,
 )
@@ -98,7 +98,11 @@ def diag_values(array):
 def test_coarse_clock_gives_every_grid_tick_equal_to_the_pipeline_on_the_grid(context):
     compass = GyrocompassNode(
         context=context,
-        parameter_overrides=[Parameter("use_sim_time", value=True), Parameter("rate_hz", value=10.0)],
+        parameter_overrides=[
+            Parameter("use_sim_time", value=True),
+            Parameter("rate_hz", value=10.0),
+            Parameter("output_time", value="state"),
+        ],
     )
     driver = rclpy.create_node("grid_driver", context=context)
     deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -119,7 +123,7 @@ def test_coarse_clock_gives_every_grid_tick_equal_to_the_pipeline_on_the_grid(co
             assert time.monotonic() < deadline, f"{what} not met before the deadline"
             executor.spin_once(timeout_sec=0.02)
 
-    reference = CompassPipeline(PipelineConfig(rate_hz=10.0))
+    reference = CompassPipeline(PipelineConfig(output_time="state", rate_hz=10.0))
     expected = []  # (stamp, ...) of every output the reference pipeline gives
     ship = Ship()
 

@@ -24,7 +24,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve, simulate, wrap_angle  # noqa: E402
-from gyrocompass_sim.ros.pipeline import imu_heading, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import imu_heading, stamp_to_ns  # noqa: E402
 
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000

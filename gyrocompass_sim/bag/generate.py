@@ -12,13 +12,14 @@ import math
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from ..core.params import EarthConstants, ParameterError
-from ..ros.messages import fix_message, vel_message
-from ..ros.pipeline import PipelineConfig
-from ..ros.ship_motion_node import SHIP_PARAMETERS, ShipTrack, make_scenario
+from ..core.scenarios import ScenarioSpec, ShipTrack
+from ..rosmsg.contract import fix_message, vel_message
+from ..sensor.config import PipelineConfig
 from .bagio import BagExistsError, BagWriter
 from .replay import ReplayStats, replay
 
@@ -26,12 +27,17 @@ EPOCH_NS = 1_767_225_600 * 1_000_000_000
 """Scenario time 0 of generated bags: 2026-01-01T00:00:00Z [ns]."""
 
 
+TRACK_START = {"latitude_deg": 60.0, "longitude_deg": 0.0}
+"""Where generated tracks start [deg] unless the ship values say otherwise."""
+
+
 def ship_values(overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """``ship_motion_node`` parameter values: its defaults with ``overrides`` (names checked)."""
-    values = {name: default for name, default, _, _ in SHIP_PARAMETERS}
+    """Ship values: the :class:`ScenarioSpec` fields and the start position, defaults with
+    ``overrides`` (names checked)."""
+    values: dict[str, Any] = {**asdict(ScenarioSpec()), **TRACK_START}
     for name, value in overrides.items():
         if name not in values:
-            raise ParameterError(f"{name} is not a parameter of ship_motion_node")
+            raise ParameterError(f"{name} is not a ship value; known: {', '.join(values)}")
         values[name] = value
     return values
 
@@ -39,7 +45,7 @@ def ship_values(overrides: Mapping[str, Any]) -> dict[str, Any]:
 def write_inputs(path: str | Path, ship: Mapping[str, Any], duration_s: float, rate_hz: float) -> int:
     """Write ``fix`` and ``vel`` of the scenario at ``rate_hz`` for ``duration_s`` into a new bag."""
     values = ship_values(ship)
-    scenario = make_scenario(values)
+    scenario = ScenarioSpec(**{k: v for k, v in values.items() if k not in TRACK_START}).build()
     track = ShipTrack(
         scenario,
         math.radians(values["latitude_deg"]),

@@ -42,7 +42,7 @@ def _compass_overrides(args: argparse.Namespace) -> dict[str, object]:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """Run the compass model over a bag's recorded ship motion into a new bag."""
-    from ..ros.pipeline import PipelineConfig
+    from ..sensor.config import PipelineConfig
     from .replay import replay
 
     config = PipelineConfig.from_mapping(_node_parameters(args.params_file, _compass_overrides(args)))

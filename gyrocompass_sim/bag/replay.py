@@ -1,7 +1,7 @@
 """Offline replay: run the compass model over the ship motion recorded in a bag, as fast as possible.
 
 The recorded inputs (NavSatFix + TwistStamped, or Odometry) are fed, in log-time order, into the same
-:class:`~gyrocompass_sim.ros.pipeline.CompassPipeline` the live node uses, and the pipeline is ticked
+:class:`~gyrocompass_sim.rosmsg.pipeline.CompassPipeline` the live node uses, and the pipeline is ticked
 at ``rate_hz`` on the bag's clock: ticks fall on the grid k/rate_hz of bag time, and a message logged at
 the same instant as a tick is taken before the tick. The output bag holds the input topics (raw CDR,
 as recorded) and every topic the live node would have published, logged at the tick time. Same bag,
@@ -21,31 +21,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..ros.pipeline import (
-    INPUT_FIX,
-    INPUT_ODOM,
-    INPUT_VEL,
-    TOPIC_DEVIATION,
-    TOPIC_DIAGNOSTICS,
-    TOPIC_HEADING,
-    TOPIC_TRUE,
-    CompassPipeline,
-    PipelineConfig,
-)
+from ..rosmsg.contract import MESSAGE_TYPES, OUTPUT_TOPICS, TOPIC_DIAGNOSTICS
+from ..rosmsg.pipeline import CompassPipeline
+from ..sensor.config import PipelineConfig
+from ..sensor.samples import INPUT_FIX, INPUT_VEL, NS
+from ..sensor.ticker import GridTicker
 from .bagio import BagError, BagWriter, bag_info, deserialize, fully_qualified, read_bag
 
-OUTPUT_TYPES = {
-    TOPIC_HEADING: "sensor_msgs/msg/Imu",
-    TOPIC_DEVIATION: "geometry_msgs/msg/Vector3Stamped",
-    TOPIC_TRUE: "sensor_msgs/msg/Imu",
-    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-}
-INPUT_TYPES = {
-    INPUT_FIX: "sensor_msgs/msg/NavSatFix",
-    INPUT_VEL: "geometry_msgs/msg/TwistStamped",
-    INPUT_ODOM: "nav_msgs/msg/Odometry",
-}
-NS = 1_000_000_000
 GAP_S = 60.0
 """Silences in the inputs longer than max(GAP_S, 10·input_timeout_s) are skipped (a clock jump)."""
 
@@ -86,9 +68,9 @@ def replay(
     wanted = {fully_qualified(fix_topic): INPUT_FIX, fully_qualified(source_topic): config.velocity_source}
     for topic, kind in wanted.items():
         topic_info = info.topic(topic)
-        if topic_info.msgtype != INPUT_TYPES[kind]:
+        if topic_info.msgtype != MESSAGE_TYPES[kind]:
             raise BagError(
-                f"{bag}: topic {topic} has type {topic_info.msgtype}, expected {INPUT_TYPES[kind]}"
+                f"{bag}: topic {topic} has type {topic_info.msgtype}, expected {MESSAGE_TYPES[kind]}"
             )
     pipeline = CompassPipeline(config)
     period_ns = int(round(NS / config.rate_hz))
@@ -98,7 +80,8 @@ def replay(
     if first is None:
         raise BagError(f"{bag}: no messages on {', '.join(wanted)}")
     start_ns = first.timestamp_ns
-    next_tick = -(-start_ns // period_ns) * period_ns  # first grid point at or after the first input
+    ticker = GridTicker(period_ns)
+    ticker.start_at(start_ns)  # the first grid point at or after the first input
     gap_ns = int(max(GAP_S, 10 * config.input_timeout_s) * NS)
     inputs = ticks = outputs = skipped = 0
     span = max(1, end_ns - start_ns)
@@ -107,30 +90,30 @@ def replay(
 
     with BagWriter(output) as writer:
         for topic, kind in wanted.items():
-            writer.add_topic(topic, INPUT_TYPES[kind])
-        for name, msgtype in OUTPUT_TYPES.items():
-            writer.add_topic(name, msgtype)
+            writer.add_topic(topic, MESSAGE_TYPES[kind])
+        for name in OUTPUT_TOPICS:
+            writer.add_topic(name, MESSAGE_TYPES[name])
 
         def run_ticks(until_ns: int, inclusive: bool) -> None:
-            nonlocal next_tick, ticks, outputs, last_diagnostics
-            while next_tick < until_ns or (inclusive and next_tick == until_ns):
-                for out_topic, message in pipeline.tick(next_tick):
+            nonlocal ticks, outputs, last_diagnostics
+            for tick_ns in ticker.due(until_ns, inclusive)[0]:
+                ticks += 1
+                for out_topic, message in pipeline.tick(tick_ns):
                     if out_topic == TOPIC_DIAGNOSTICS and diagnostics_period_ns:
                         if (
                             last_diagnostics is not None
-                            and next_tick - last_diagnostics < diagnostics_period_ns
+                            and tick_ns - last_diagnostics < diagnostics_period_ns
                         ):
                             continue
-                        last_diagnostics = next_tick
-                    writer.write_message(out_topic, next_tick, message)
+                        last_diagnostics = tick_ns
+                    writer.write_message(out_topic, tick_ns, message)
                     outputs += 1
-                ticks += 1
-                next_tick += period_ns
 
         for message in itertools.chain([first], messages):
-            if message.timestamp_ns - next_tick > gap_ns:  # a long silence: skip it, as a clock jump
-                run_ticks(next_tick + gap_ns, inclusive=False)
-                next_tick = message.timestamp_ns // period_ns * period_ns
+            assert ticker.next_ns is not None
+            if message.timestamp_ns - ticker.next_ns > gap_ns:  # a long silence: skip it, as a clock jump
+                run_ticks(ticker.next_ns + gap_ns, inclusive=False)
+                ticker.next_ns = message.timestamp_ns // period_ns * period_ns
                 skipped += 1
             run_ticks(message.timestamp_ns, inclusive=False)
             kind = wanted[fully_qualified(message.topic)]
@@ -149,5 +132,5 @@ def replay(
         run_ticks(end_ns, inclusive=True)
     if progress is not None:
         progress(1.0)
-    rejected = sum(pipeline._rejected.values())  # noqa: SLF001 - counters shown in diagnostics too
+    rejected = sum(pipeline.rejected.values())
     return ReplayStats(inputs, ticks, outputs, (end_ns - start_ns) / NS, rejected, skipped)

@@ -94,6 +94,30 @@ class Equilibrium:
     speed: float
 
 
+def velocity_deviation_rate(motion: MotionInput, params: CompassParameters) -> float:
+    """dα*/dt [rad/s] of (3.3) along the motion: with E = RU cos φ + v_E, N = v_N and φ' = v_N/R,
+    dα*/dt = (E·a_N − N·Ė)/(E² + N²), Ė = a_E − U sin φ · v_N."""
+    earth = params.earth
+    e = earth.radius * earth.rotation_rate * math.cos(motion.latitude) + motion.v_east
+    n = motion.v_north
+    e_dot = motion.a_east - earth.rotation_rate * math.sin(motion.latitude) * motion.v_north
+    return (e * motion.a_north - n * e_dot) / (e * e + n * n)
+
+
+def manual_correction(
+    heading: float, heading_rate: float, speed: float, latitude: float, params: CompassParameters
+) -> tuple[float, float]:
+    """The correction a navigator dials in from a set speed [m/s] and latitude [rad]: α* of (3.3) with
+    the velocity resolved along the compass ``heading`` [rad], and its rate [rad/s] for the heading's
+    ``heading_rate`` (the speed and latitude held)."""
+    earth = params.earth
+    e0 = earth.radius * earth.rotation_rate * math.cos(latitude)
+    s, c = math.sin(heading), math.cos(heading)
+    e, n = e0 + speed * s, speed * c
+    d_dpsi = (e * (-speed * s) - n * (speed * c)) / (e * e + n * n)
+    return math.atan2(n, e), d_dpsi * heading_rate
+
+
 def equilibrium(motion: MotionInput, params: CompassParameters) -> Equilibrium:
     """α*, δ* at the current V and φ; raises :class:`ParameterError` for a latitude beyond the limit."""
     params.check_latitude(motion.latitude)

@@ -1,6 +1,6 @@
-"""ROS 2 front of gyrocompass_sim: the gyrocompass node, the ship-motion node and NMEA output.
+"""ROS 2 nodes of gyrocompass_sim: ``gyrocompass_node`` (the sensor) and ``ship_motion_node``.
 
-:class:`~gyrocompass_sim.ros.pipeline.CompassPipeline` holds all the node's logic without rclpy
-spinning (messages and clock values in, messages out) for the node and for offline replay.
+Thin nodes: parameters, subscriptions, timers and publishing. The sensor logic is ROS-free
+(:mod:`gyrocompass_sim.sensor`), the message contract is :mod:`gyrocompass_sim.rosmsg.contract`.
 Importing this package does not import rclpy.
 """

@@ -3,8 +3,10 @@
 Subscribes ``fix`` (sensor_msgs/NavSatFix) and ``vel`` (geometry_msgs/TwistStamped, ENU) or ``odom``
 (nav_msgs/Odometry); publishes ``heading`` and ``heading/true`` (sensor_msgs/Imu), ``heading/deviation``
 (geometry_msgs/Vector3Stamped) at ``rate_hz``, ``diagnostics`` (diagnostic_msgs/DiagnosticArray) at
-1 Hz, and optionally NMEA 0183 over UDP. All logic lives in :class:`~.pipeline.CompassPipeline`; this
-module only wires it to rclpy (parameters, timers, subscriptions, publishers). With
+1 Hz, and optionally NMEA 0183 over UDP. All logic lives in the ROS-free sensor
+(:class:`~gyrocompass_sim.sensor.compass.CompassSensor`) behind the message contract
+(:class:`~gyrocompass_sim.rosmsg.pipeline.CompassPipeline`); this module only wires it to rclpy
+(parameters, timers, subscriptions, publishers). With
 ``use_sim_time:=true`` the node integrates ``/clock`` time.
 
 Ticks. In real time the pipeline is ticked at each timer callback, at the clock's value then. Under
@@ -30,11 +32,11 @@ the bag's message count and unflushed messages.
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, KeyValue
-from geometry_msgs.msg import TwistStamped, Vector3Stamped
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType, ROSClock
@@ -44,24 +46,31 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import Imu, NavSatFix
+from sensor_msgs.msg import NavSatFix
 
-from ..bag.bagio import BagError, BagWriter
 from ..core.params import ParameterError
-from ..signals import StopFlag
-from . import nmea
-from .parameters import SPECS, ParameterSpec, PipelineConfig, validate_parameter
-from .pipeline import (
-    INPUT_FIX,
-    INPUT_ODOM,
-    INPUT_VEL,
-    NS,
+from ..rosmsg.contract import (
+    MESSAGE_CLASSES,
     TOPIC_DEVIATION,
     TOPIC_DIAGNOSTICS,
+    TOPIC_FIX,
     TOPIC_HEADING,
+    TOPIC_ODOM,
     TOPIC_TRUE,
-    CompassPipeline,
+    TOPIC_VEL,
+    add_key_values,
+    msgtype,
+    node_key_values,
 )
+from ..rosmsg.pipeline import CompassPipeline
+from ..sensor import nmea
+from ..sensor.config import SPECS, ParameterSpec, PipelineConfig, validate_parameter
+from ..sensor.samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, NS
+from ..sensor.ticker import GridTicker
+from ..signals import StopFlag
+
+if TYPE_CHECKING:
+    from ..bag.bagio import BagWriter
 
 INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
 """Best effort matches both reliable and best-effort publishers (drivers use either); deep enough for
@@ -119,9 +128,12 @@ class GyrocompassNode(Node):
         config.compass_parameters()  # raises ParameterError for an impossible combination
         self.pipeline = CompassPipeline(config, name=self.get_fully_qualified_name())
         self._output_pubs: dict[str, Any] = {
-            TOPIC_HEADING: self.create_publisher(Imu, TOPIC_HEADING, OUTPUT_DEPTH),
-            TOPIC_DEVIATION: self.create_publisher(Vector3Stamped, TOPIC_DEVIATION, OUTPUT_DEPTH),
-            TOPIC_DIAGNOSTICS: self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10),
+            topic: self.create_publisher(MESSAGE_CLASSES[topic], topic, depth)
+            for topic, depth in (
+                (TOPIC_HEADING, OUTPUT_DEPTH),
+                (TOPIC_DEVIATION, OUTPUT_DEPTH),
+                (TOPIC_DIAGNOSTICS, 10),
+            )
         }
         self._subscriptions_in: list[Any] = []
         self._timer = None
@@ -130,10 +142,7 @@ class GyrocompassNode(Node):
         self._ticks = 0
         self._late_ticks = 0
         self._last_tick_ns: int | None = None
-        self._period_ns = int(round(NS / config.rate_hz))
-        self._next_grid_ns: int | None = None  # sim time: the next grid point to tick
-        self._skipped_ticks = 0
-        self._catch_up_max = 0  # sim time: most grid points ticked in one callback
+        self._grid = GridTicker(int(round(NS / config.rate_hz)), MAX_TICKS_PER_CALLBACK)  # sim time
         self._received = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
         self._bag: BagWriter | None = None
         self._bag_error = ""
@@ -183,25 +192,21 @@ class GyrocompassNode(Node):
                 self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / config.rate_hz, self._on_tick)
             self._last_tick_ns = None
-            period = int(round(NS / config.rate_hz))
-            if self._next_grid_ns is not None:  # continue on the new grid, after the last tick
-                last_ticked = self._next_grid_ns - self._period_ns
-                self._next_grid_ns = (last_ticked // period + 1) * period
-            self._period_ns = period
+            self._grid.set_period(int(round(NS / config.rate_hz)))  # continues after the last tick
         if old is None or old.velocity_source != config.velocity_source:
             for sub in self._subscriptions_in:
                 self.destroy_subscription(sub)
-            self._subscriptions_in = [self.create_subscription(NavSatFix, INPUT_FIX, self._on_fix, INPUT_QOS)]
+            self._subscriptions_in = [self.create_subscription(NavSatFix, TOPIC_FIX, self._on_fix, INPUT_QOS)]
             if config.velocity_source == INPUT_VEL:
                 self._subscriptions_in.append(
-                    self.create_subscription(TwistStamped, INPUT_VEL, self._on_vel, INPUT_QOS)
+                    self.create_subscription(TwistStamped, TOPIC_VEL, self._on_vel, INPUT_QOS)
                 )
             else:
                 self._subscriptions_in.append(
-                    self.create_subscription(Odometry, INPUT_ODOM, self._on_odom, INPUT_QOS)
+                    self.create_subscription(Odometry, TOPIC_ODOM, self._on_odom, INPUT_QOS)
                 )
         if config.publish_true_heading and TOPIC_TRUE not in self._output_pubs:
-            self._output_pubs[TOPIC_TRUE] = self.create_publisher(Imu, TOPIC_TRUE, 10)
+            self._output_pubs[TOPIC_TRUE] = self.create_publisher(MESSAGE_CLASSES[TOPIC_TRUE], TOPIC_TRUE, 10)
         elif not config.publish_true_heading and TOPIC_TRUE in self._output_pubs:
             self.destroy_publisher(self._output_pubs.pop(TOPIC_TRUE))
         if old is None or (old.nmea_udp, old.nmea_rate_hz) != (config.nmea_udp, config.nmea_rate_hz):
@@ -218,15 +223,21 @@ class GyrocompassNode(Node):
 
     # -- bag -----------------------------------------------------------------------------------
     def _open_bag(self, path: str) -> None:
-        """Create the bag (raises BagError, e.g. BagExistsError for an existing path) and its topics."""
+        """Create the bag (raises BagError, e.g. BagExistsError for an existing path) and its topics.
+        The bag tools are imported only here: without ``bag_path`` the node needs no rosbags."""
+        from ..bag.bagio import BagError, BagWriter
+
         bag = BagWriter(path)
-        bag.open()
+        try:
+            bag.open()
+        except BagError as error:
+            raise ParameterError(f"bag_path = {path!r}: {error}") from None
         self._bag = bag
         try:
             self._add_bag_topics()
-        except BagError:
+        except BagError as error:
             self._close_bag()
-            raise
+            raise ParameterError(f"bag_path = {path!r}: {error}") from None
         # Wall clock: the flush must happen while sim time stands still (no /clock) too.
         self._bag_timer = self.create_timer(
             BAG_FLUSH_PERIOD_S, self._flush_bag, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -239,12 +250,14 @@ class GyrocompassNode(Node):
         endpoints = [(s.topic_name, s.msg_type) for s in self._subscriptions_in]
         endpoints += [(p.topic_name, p.msg_type) for p in self._output_pubs.values()]
         for name, kind in endpoints:
-            self._bag.add_topic(name, _msgtype(kind))
+            self._bag.add_topic(name, msgtype(kind))
 
     def _record(self, topic: str, stamp_ns: int, msg: Any) -> None:
         """Write one message to the bag; a failing bag is closed and reported, never a crash."""
         if self._bag is None:
             return
+        from ..bag.bagio import BagError
+
         try:
             self._bag.write_message(topic, stamp_ns, msg)
         except (BagError, OSError) as error:
@@ -255,6 +268,8 @@ class GyrocompassNode(Node):
     def _flush_bag(self) -> None:
         if self._bag is None:
             return
+        from ..bag.bagio import BagError
+
         try:
             self._bag.flush_if_due()
         except (BagError, OSError) as error:
@@ -269,9 +284,11 @@ class GyrocompassNode(Node):
             self._bag_timer = None
         if bag is None:
             return
+        from ..bag.bagio import BagError
+
         try:
             bag.close()
-        except BagError as error:
+        except (BagError, OSError) as error:
             self._bag_error = str(error)
             self.get_logger().error(str(error))
             return
@@ -322,7 +339,7 @@ class GyrocompassNode(Node):
         if isinstance(clock, ROSClock) and clock.ros_time_is_active:
             self._tick_grid(now)
             return
-        self._next_grid_ns = None
+        self._grid.next_ns = None
         period = NS / self.pipeline.config.rate_hz
         if self._last_tick_ns is not None and now - self._last_tick_ns > 1.5 * period:
             self._late_ticks += 1  # wall-clock lateness of the timer
@@ -332,30 +349,19 @@ class GyrocompassNode(Node):
     def _tick_grid(self, now: int) -> None:
         """Sim time: tick every grid point k·period passed since the last one (at most
         MAX_TICKS_PER_CALLBACK; the older ones of a larger jump are skipped and reported)."""
-        period = self._period_ns
-        last = now // period * period
-        if self._next_grid_ns is None or last < self._next_grid_ns - period:
-            self._next_grid_ns = last  # the first tick, or the clock jumped back (the pipeline resets)
-        count = (last - self._next_grid_ns) // period + 1
-        if count <= 0:
-            return
-        if count > MAX_TICKS_PER_CALLBACK:
-            skipped = count - MAX_TICKS_PER_CALLBACK
+        ticks, skipped = self._grid.due(now)
+        if skipped:
             text = (
-                f"sim clock {(last - self._next_grid_ns) / NS:.3f} s ahead of the next tick: {skipped} "
+                f"sim clock {skipped * self._grid.period_ns / NS:.3f} s ahead of the next tick: {skipped} "
                 "ticks skipped (integrated over, not published)"
             )
-            self._skipped_ticks += skipped
             self._late_ticks += skipped
-            self._next_grid_ns += skipped * period
             self.pipeline.note_event(now, text)
             self.get_logger().warning(text, throttle_duration_sec=5.0)
-            count = MAX_TICKS_PER_CALLBACK
-        self._catch_up_max = max(self._catch_up_max, int(count))
-        self._last_tick_ns = now
-        while self._next_grid_ns <= last:
-            self._run_tick(self._next_grid_ns)
-            self._next_grid_ns += period
+        if ticks:
+            self._last_tick_ns = now
+        for tick_ns in ticks:
+            self._run_tick(tick_ns)
 
     def _run_tick(self, tick_ns: int) -> None:
         """Tick the pipeline at ``tick_ns`` and publish (and record, logged at ``tick_ns``) its outputs."""
@@ -369,28 +375,28 @@ class GyrocompassNode(Node):
                 self._record(publisher.topic_name, tick_ns, message)
 
     def _add_node_diagnostics(self, array: DiagnosticArray) -> None:
-        source = self.pipeline.config.velocity_source
-        values = [
-            KeyValue(key="ticks", value=str(self._ticks)),
-            KeyValue(key="late_ticks", value=str(self._late_ticks)),
-            KeyValue(key="skipped_ticks", value=str(self._skipped_ticks)),
-            KeyValue(key="ticks_per_callback_max", value=str(self._catch_up_max)),
-            KeyValue(key="received_fix", value=str(self._received[INPUT_FIX])),
-            KeyValue(key=f"received_{source}", value=str(self._received[source])),
-            KeyValue(key="fix_publishers", value=str(self._subscriptions_in[0].get_publisher_count())),
-            KeyValue(key=f"{source}_publishers", value=str(self._subscriptions_in[1].get_publisher_count())),
-            KeyValue(key="nmea_udp", value=self.pipeline.config.nmea_udp or "off"),
-            KeyValue(key="bag_path", value=self.pipeline.config.bag_path or "off"),
-        ]
-        if self._bag is not None:
-            values.append(KeyValue(key="bag_messages", value=str(self._bag.message_count)))
-            values.append(KeyValue(key="bag_unflushed", value=str(self._bag.unflushed)))
-        if self._bag_error:
-            values.append(KeyValue(key="bag_error", value=self._bag_error))
-        if self._nmea is not None:
-            values.append(KeyValue(key="nmea_sent", value=str(self._nmea.sent)))
-            values.append(KeyValue(key="nmea_errors", value=str(self._nmea.errors)))
-        array.status[0].values.extend(values)
+        config = self.pipeline.config
+        source = config.velocity_source
+        bag, sender = self._bag, self._nmea
+        values = node_key_values(
+            source=source,
+            ticks=self._ticks,
+            late_ticks=self._late_ticks,
+            skipped_ticks=self._grid.skipped,
+            ticks_per_callback_max=self._grid.most,
+            received_fix=self._received[INPUT_FIX],
+            received_velocity=self._received[source],
+            fix_publishers=self._subscriptions_in[0].get_publisher_count(),
+            velocity_publishers=self._subscriptions_in[1].get_publisher_count(),
+            nmea_udp=config.nmea_udp,
+            bag_path=config.bag_path,
+            bag_messages=None if bag is None else bag.message_count,
+            bag_unflushed=None if bag is None else bag.unflushed,
+            bag_error=self._bag_error,
+            nmea_sent=None if sender is None else sender.sent,
+            nmea_errors=None if sender is None else sender.errors,
+        )
+        add_key_values(array, values)
 
     def _on_nmea(self) -> None:
         if self._nmea is None:
@@ -409,11 +415,6 @@ class GyrocompassNode(Node):
             self._nmea.close()
             self._nmea = None
         super().destroy_node()
-
-
-def _msgtype(kind: type) -> str:
-    """'pkg/msg/Type' of an rclpy message class (e.g. sensor_msgs.msg.Imu -> 'sensor_msgs/msg/Imu')."""
-    return f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
 
 
 def main(args: list[str] | None = None) -> int:
@@ -436,7 +437,7 @@ def main(args: list[str] | None = None) -> int:
                 node.get_logger().info(f"{stop.reason}: shutting down")
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except (ParameterError, ParameterException, BagError) as error:
+        except (ParameterError, ParameterException) as error:
             print(f"gyrocompass_node: error: {error}", file=sys.stderr)
             code = 2
         finally:

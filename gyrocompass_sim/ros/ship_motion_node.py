@@ -32,11 +32,15 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import NavSatFix
 
-from ..core import Circulation, SteadyCourse, course_change, speed_change
 from ..core.motion import SCENARIOS, Scenario
 from ..core.params import EarthConstants, ParameterError
-from .messages import fix_message, odom_message, vel_message
-from .pipeline import NS, ns_to_stamp
+from ..core.scenarios import ScenarioSpec, ShipTrack
+from ..rosmsg.contract import fix_message, ns_to_stamp, odom_message, vel_message
+from ..sensor.samples import NS
+
+_SPEC = ScenarioSpec()
+SCENARIO_FIELDS = tuple(ScenarioSpec.__dataclass_fields__)
+"""The node parameters that define the scenario (the fields of :class:`ScenarioSpec`)."""
 
 START_GRACE_S = 1.0
 """Wall seconds scenario time 0 is held after ``wait_for_subscribers`` is met. DDS matching is not
@@ -47,21 +51,21 @@ motion)."""
 
 # name, default, description, (low, high) or None
 SHIP_PARAMETERS: tuple[tuple[str, Any, str, tuple[float, float] | None], ...] = (
-    ("scenario", "circulation", f"one of {', '.join(SCENARIOS)}", None),
+    ("scenario", _SPEC.scenario, f"one of {', '.join(SCENARIOS)}", None),
     ("latitude_deg", 60.0, "initial latitude [deg]", (-85.0, 85.0)),
     ("longitude_deg", 0.0, "initial longitude [deg]", (-180.0, 180.0)),
-    ("speed_mps", 15.0, "(initial) speed over ground [m/s]", (0.0, 100.0)),
-    ("course_deg", 90.0, "(initial) course, clockwise from North [deg]", (-360.0, 360.0)),
+    ("speed_mps", _SPEC.speed_mps, "(initial) speed over ground [m/s]", (0.0, 100.0)),
+    ("course_deg", _SPEC.course_deg, "(initial) course, clockwise from North [deg]", (-360.0, 360.0)),
     (
         "turn_rate_rad_s",
-        0.01745,
+        _SPEC.turn_rate_rad_s,
         "circulation: w > 0 turns to port; course-change: |rate| [rad/s]",
         (-1.0, 1.0),
     ),
-    ("final_course_deg", 180.0, "course-change: final course [deg]", (-360.0, 360.0)),
-    ("final_speed_mps", 5.0, "speed-change: final speed [m/s]", (0.0, 100.0)),
-    ("acceleration_mps2", 0.1, "speed-change: |acceleration| [m/s^2]", (1e-4, 10.0)),
-    ("start_time_s", 0.0, "scenario time at which the manoeuvre starts [s]", (0.0, 1e6)),
+    ("final_course_deg", _SPEC.final_course_deg, "course-change: final course [deg]", (-360.0, 360.0)),
+    ("final_speed_mps", _SPEC.final_speed_mps, "speed-change: final speed [m/s]", (0.0, 100.0)),
+    ("acceleration_mps2", _SPEC.acceleration_mps2, "speed-change: |acceleration| [m/s^2]", (1e-4, 10.0)),
+    ("start_time_s", _SPEC.start_time_s, "scenario time at which the manoeuvre starts [s]", (0.0, 1e6)),
     ("duration_s", 0.0, "stop after this scenario time [s]; 0 = run forever", (0.0, 1e7)),
     ("exit_at_end", True, "exit the process once duration_s is reached", None),
     ("rate_hz", 10.0, "sample rate of fix/vel/odom in (simulation) time [Hz]", (0.1, 1000.0)),
@@ -89,50 +93,8 @@ SHIP_PARAMETERS: tuple[tuple[str, Any, str, tuple[float, float] | None], ...] = 
 
 
 def make_scenario(values: dict[str, Any]) -> Scenario:
-    """The core scenario named by ``values['scenario']`` from the node's parameter values."""
-    name = values["scenario"]
-    speed, course = float(values["speed_mps"]), math.radians(values["course_deg"])
-    rate, start = float(values["turn_rate_rad_s"]), float(values["start_time_s"])
-    if name == "circulation":
-        return Circulation(speed, course, rate, start)
-    if name == "steady":
-        return SteadyCourse(speed, course)
-    if name == "speed-change":
-        return speed_change(
-            course, speed, float(values["final_speed_mps"]), float(values["acceleration_mps2"]), start
-        )
-    if name == "course-change":
-        return course_change(
-            speed, course, math.radians(values["final_course_deg"]), abs(rate) or 0.01745, start
-        )
-    raise ParameterError(f"scenario = {name!r} is not one of {', '.join(SCENARIOS)}")
-
-
-class ShipTrack:
-    """Integrates the position of a scenario: latitude φ' = v_N/R, longitude λ' = v_E/(R cos φ),
-    local ENU position (for odom), in substeps ≤ 0.1 s (trapezoidal rule)."""
-
-    def __init__(self, scenario: Scenario, latitude: float, longitude: float, radius: float) -> None:
-        self.scenario = scenario
-        self.radius = radius
-        self.t = 0.0
-        self.latitude, self.longitude = latitude, longitude
-        self.east = self.north = 0.0
-
-    def advance(self, t: float) -> None:
-        """Move to scenario time t [s] (≥ the current time)."""
-        n = max(1, math.ceil((t - self.t) / 0.1 - 1e-9)) if t > self.t else 0
-        for k in range(n):
-            t0 = self.t + (t - self.t) * k / n
-            t1 = self.t + (t - self.t) * (k + 1) / n
-            v0, v1 = self.scenario.velocity(t0), self.scenario.velocity(t1)
-            h = t1 - t0
-            ve, vn = 0.5 * (v0.v_east + v1.v_east), 0.5 * (v0.v_north + v1.v_north)
-            self.longitude += h * ve / (self.radius * math.cos(self.latitude + 0.5 * h * vn / self.radius))
-            self.latitude += h * vn / self.radius
-            self.east += h * ve
-            self.north += h * vn
-        self.t = max(self.t, t)
+    """The core scenario of the node's parameter values (one factory: :class:`ScenarioSpec`)."""
+    return ScenarioSpec(**{name: values[name] for name in SCENARIO_FIELDS}).build()
 
 
 class ShipMotionNode(Node):

@@ -26,7 +26,7 @@ Policy, in short (SI and radians throughout):
   With inputs from t0 and the defaults, the first output is stamped t0 + 2 s and comes at t0 + 4.5 s.
   Before that only diagnostics are produced (state ``invalid``, "filling the ... window").
 - Each tick advances the state to the **state time** ``now − accel_window_s/2 − input_latency_s``
-  (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.ros.accel`, with an
+  (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.sensor.accel`, with an
   allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
   fix that was newest at the tick, propagated by φ' = v_N/R, velocity and acceleration from the
   same fit. Every output is stamped with the state time it describes.
@@ -71,44 +71,34 @@ import bisect
 import copy
 import math
 from collections import deque
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, NavSatFix
 
 from ..core import (
-    CompassParameters,
     MotionInput,
     NoEquilibriumError,
     ParameterError,
     RealTimeStepper,
     equilibrium,
     fixed_foundation,
+    manual_correction,
     steady_start,
+    velocity_deviation,
+    velocity_deviation_rate,
     wrap_angle,
     zero_start,
 )
-from ..core.dynamics import ModelConstants, rates
+from ..core.dynamics import ModelConstants, frame_of, rates
+from ..core.integrate import rk4_step
 from .accel import AccelerationEstimator, VelocityEstimate
-from .parameters import PHYSICS_FIELDS, PipelineConfig
-
-NS = 1_000_000_000
-TWO_PI = 2.0 * math.pi
-
-TOPIC_HEADING = "heading"
-TOPIC_DEVIATION = "heading/deviation"
-TOPIC_TRUE = "heading/true"
-TOPIC_DIAGNOSTICS = "diagnostics"
-INPUT_FIX, INPUT_VEL, INPUT_ODOM = "fix", "vel", "odom"
+from .config import PHYSICS_FIELDS, PipelineConfig
+from .samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, NS, TWO_PI, FixSample, HeadingHistory, VelSample
 
 UNKNOWN_VARIANCE = 1.0e6
-"""Variance [rad²] for what is not measured (roll, pitch) and for the heading while inputs are stale."""
+"""Variance [rad²] for what is not measured (roll, pitch) and for the heading while inputs are stale or
+do not support the output (the flag: every consumer's covariance gate rejects it)."""
 RATE_OF_TURN_VARIANCE = math.radians(0.1) ** 2
 """Variance of the rate of turn [rad²/s²] (0.1 °/s RMS, from the acceleration fit)."""
 DIAGNOSTICS_PERIOD_NS = NS
@@ -123,117 +113,23 @@ MAX_MOTION_PIECES = 100
 CATCH_UP_S = 300.0
 """Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
 running behind the clock (a node catching up on sim-time grid points) still find their windows."""
+OUTPUT_PRESENT, OUTPUT_STATE = "present", "state"
+"""Values of ``output_time``: outputs for the tick's clock time (default), or for the state time."""
 
 STATE_SETTLING = "settling"
 STATE_SETTLED = "settled"
 STATE_STALE = "inputs stale"
 STATE_INVALID = "invalid"
 STATE_DEGRADED = "degraded"
-_LEVELS = {
-    STATE_SETTLED: DiagnosticStatus.OK,
-    STATE_SETTLING: DiagnosticStatus.WARN,
-    STATE_DEGRADED: DiagnosticStatus.WARN,
-    STATE_STALE: DiagnosticStatus.STALE,
-    STATE_INVALID: DiagnosticStatus.ERROR,
+LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = "ok", "warn", "error", "stale"
+LEVELS = {
+    STATE_SETTLED: LEVEL_OK,
+    STATE_SETTLING: LEVEL_WARN,
+    STATE_DEGRADED: LEVEL_WARN,
+    STATE_STALE: LEVEL_STALE,
+    STATE_INVALID: LEVEL_ERROR,
 }
-
-
-# ----------------------------------------------------------------------------------------------
-# Parsing: message -> sample, or InputRejected naming the field
-# ----------------------------------------------------------------------------------------------
-class InputRejected(ValueError):
-    """An input message that must not be used; the message says why."""
-
-
-@dataclass(frozen=True)
-class FixSample:
-    """Latitude φ [rad] at ``stamp_ns``."""
-
-    stamp_ns: int
-    latitude: float
-
-
-@dataclass(frozen=True)
-class VelSample:
-    """Velocity over ground (ENU) [m/s] at ``stamp_ns``; for odom also the ship's heading ψ [rad,
-    clockwise from North] and its rate [rad/s]."""
-
-    stamp_ns: int
-    v_east: float
-    v_north: float
-    heading: float | None = None
-    heading_rate: float | None = None
-
-
-def stamp_to_ns(stamp: Time) -> int:
-    """A builtin_interfaces/Time in nanoseconds."""
-    return int(stamp.sec) * NS + int(stamp.nanosec)
-
-
-def ns_to_stamp(ns: int) -> Time:
-    """Nanoseconds (≥ 0) as builtin_interfaces/Time."""
-    ns = max(0, int(ns))
-    return Time(sec=ns // NS, nanosec=ns % NS)
-
-
-def _stamp_or_receive(stamp: Time, receive_ns: int) -> int:
-    """The header stamp, or the receive time when the stamp is unset (zero)."""
-    ns = stamp_to_ns(stamp)
-    return ns if ns > 0 else int(receive_ns)
-
-
-def _finite(label: str, **values: float) -> None:
-    for name, value in values.items():
-        if not math.isfinite(value):
-            raise InputRejected(f"{label} {name} = {value!r} is not finite")
-
-
-def parse_fix(msg: NavSatFix, receive_ns: int, params: CompassParameters) -> FixSample:
-    """Latitude from a NavSatFix; rejects status < 0 (no fix), non-finite or beyond-limit latitude."""
-    if int(msg.status.status) < 0:
-        raise InputRejected(f"fix status = {int(msg.status.status)} (no fix)")
-    _finite("fix", latitude=float(msg.latitude))
-    latitude = math.radians(float(msg.latitude))
-    try:
-        params.check_latitude(latitude, "fix latitude")
-    except ParameterError as error:
-        raise InputRejected(str(error)) from None
-    return FixSample(_stamp_or_receive(msg.header.stamp, receive_ns), latitude)
-
-
-def parse_vel(msg: TwistStamped, receive_ns: int) -> VelSample:
-    """Velocity from a TwistStamped in ENU world axes (linear.x = east, linear.y = north)."""
-    v_east, v_north = float(msg.twist.linear.x), float(msg.twist.linear.y)
-    _finite("vel", **{"linear.x": v_east, "linear.y": v_north})
-    return VelSample(_stamp_or_receive(msg.header.stamp, receive_ns), v_east, v_north)
-
-
-def parse_odom(msg: Odometry, receive_ns: int, twist_frame: str = "body") -> VelSample:
-    """Heading from the orientation (ENU yaw -> ψ = π/2 − yaw) and velocity from the twist.
-
-    ``twist_frame = body`` (nav_msgs convention, twist in child_frame_id, forward-left-up):
-    v_E = u sin ψ − v_l cos ψ, v_N = u cos ψ + v_l sin ψ (PHYSICS.md §1.4); ``world``: ENU.
-    """
-    q = msg.pose.pose.orientation
-    qx, qy, qz, qw = float(q.x), float(q.y), float(q.z), float(q.w)
-    u, v_l, yaw_rate = (
-        float(msg.twist.twist.linear.x),
-        float(msg.twist.twist.linear.y),
-        float(msg.twist.twist.angular.z),
-    )
-    _finite("odom", **{"orientation.x": qx, "orientation.y": qy, "orientation.z": qz, "orientation.w": qw})
-    _finite("odom", **{"twist.linear.x": u, "twist.linear.y": v_l, "twist.angular.z": yaw_rate})
-    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    if not 0.5 < norm < 1.5:
-        raise InputRejected(f"odom orientation quaternion norm = {norm:g} is not 1")
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    heading = (math.pi / 2 - yaw) % TWO_PI
-    if twist_frame == "body":
-        s, c = math.sin(heading), math.cos(heading)
-        v_east, v_north = u * s - v_l * c, u * c + v_l * s
-    else:
-        v_east, v_north = u, v_l
-    return VelSample(_stamp_or_receive(msg.header.stamp, receive_ns), v_east, v_north, heading, -yaw_rate)
+"""The severity of each state (the contract maps it onto diagnostic_msgs levels)."""
 
 
 def _fix_stamp(fix: FixSample) -> int:
@@ -245,53 +141,6 @@ def _least(current: int | None, value: int) -> int:
     return value if current is None or abs(value) < abs(current) else current
 
 
-# ----------------------------------------------------------------------------------------------
-# Policy
-# ----------------------------------------------------------------------------------------------
-class HeadingHistory:
-    """Recent (stamp, heading, rate) samples of the odom orientation, interpolated at a stamp."""
-
-    def __init__(self, keep_s: float) -> None:
-        self.keep_ns = int(keep_s * NS)
-        self._samples: deque[tuple[int, float, float]] = deque()
-
-    def clear(self) -> None:
-        """Forget all samples."""
-        self._samples.clear()
-
-    def add(self, stamp_ns: int, heading: float, rate: float) -> None:
-        """Append a sample; a stamp older than the newest clears the history first."""
-        if self._samples and stamp_ns <= self._samples[-1][0]:
-            if stamp_ns == self._samples[-1][0]:
-                self._samples.pop()
-            else:
-                self._samples.clear()
-        self._samples.append((int(stamp_ns), float(heading), float(rate)))
-        while self._samples[0][0] < stamp_ns - self.keep_ns:
-            self._samples.popleft()
-
-    @property
-    def newest_ns(self) -> int | None:
-        """Stamp of the newest sample [ns]."""
-        return self._samples[-1][0] if self._samples else None
-
-    def at(self, stamp_ns: int, extrapolate: bool) -> tuple[float, float] | None:
-        """Heading [rad] and rate [rad/s] at a stamp: interpolated inside, the nearest end outside
-        (continued at its rate beyond the newest when ``extrapolate``)."""
-        if not self._samples:
-            return None
-        newest = self._samples[-1]
-        if stamp_ns >= newest[0]:
-            rate = newest[2] if extrapolate else 0.0
-            return (newest[1] + rate * (stamp_ns - newest[0]) / NS) % TWO_PI, rate
-        if stamp_ns <= self._samples[0][0]:
-            return self._samples[0][1], self._samples[0][2]
-        i = bisect.bisect_left(self._samples, (stamp_ns, -math.inf, -math.inf))
-        (t0, h0, r0), (t1, h1, r1) = self._samples[i - 1], self._samples[i]
-        f = (stamp_ns - t0) / (t1 - t0)
-        return (h0 + f * wrap_angle(h1 - h0)) % TWO_PI, r0 + f * (r1 - r0)
-
-
 @dataclass(frozen=True)
 class HeadingOutput:
     """What the compass shows at ``stamp_ns`` (radians, headings clockwise from North in [0, 2π)).
@@ -300,7 +149,9 @@ class HeadingOutput:
     true_heading/true_rate: the ship's; variance: heading variance [rad²]; valid: inputs fresh;
     alpha, beta, gamma, delta: the gyrosphere state; alpha_star, delta_star: (3.3), (4.2);
     x1 = α − α*; total_deviation = published − true (wrapped); correction: the correction applied [rad];
-    supported: the inputs support this output (see the module docstring; else variance is unknown).
+    supported: the inputs support this output (see the module docstring; else variance is unknown);
+    state_time_ns: the time of the integrated state behind it (= stamp_ns with ``output_time: state``;
+    ``stamp_ns`` − output delay with ``present``, the values then predicted to the stamp).
     """
 
     stamp_ns: int
@@ -322,6 +173,63 @@ class HeadingOutput:
     latitude: float
     state: str
     supported: bool = True
+    state_time_ns: int = 0
+
+
+@dataclass(frozen=True)
+class SensorStatus:
+    """The sensor's status for the diagnostics (the contract names its keys), at ``stamp_ns``.
+
+    level: severity (:data:`LEVELS`); state and message: what the sensor is doing and why; times in s
+    (None: never); angles in rad unless the name ends in ``_deg``; ``output``: the newest heading
+    output (None before the integration starts).
+    """
+
+    stamp_ns: int
+    name: str
+    compass: str
+    level: str
+    state: str
+    message: str
+    correction: str
+    correction_active: str
+    epsilon: float
+    start: str
+    start_heading_error_deg: float
+    velocity_source: str
+    fix_age_s: float | None
+    velocity_age_s: float | None
+    input_timeout_s: float
+    accel_ready: bool
+    accel_samples: int
+    accel_window_s: float
+    accel_fit_order: int
+    output_time: str
+    output_delay_s: float
+    input_lag_s: float | None
+    velocity_stamp_offset_s: float
+    fix_stamp_offset_s: float
+    unsupported_outputs: int
+    reintegrating_s: float
+    reintegrations: int
+    reintegrations_abandoned: int
+    estimator_resets: int
+    out_of_order_dropped: int
+    clock_jumps_back: int
+    rejected_fix: int
+    rejected_velocity: int
+    integration_time_s: float
+    started_at_s: float | None
+    output: HeadingOutput | None
+
+
+@dataclass(frozen=True)
+class SensorTick:
+    """What one tick produced: a heading output (None before the start or without a new state time)
+    and the status when diagnostics are due (once per :data:`DIAGNOSTICS_PERIOD_NS`)."""
+
+    heading: HeadingOutput | None
+    status: SensorStatus | None
 
 
 @dataclass
@@ -348,8 +256,9 @@ class _Shadow:
     without_inputs: int = 0
 
 
-class CompassPipeline:
-    """Acceleration estimator, real-time stepper, validity state machine and correction mode."""
+class CompassSensor:
+    """Acceleration estimator, real-time stepper, prediction to the present, validity state machine and
+    correction mode: plain samples and clock values in, :class:`SensorTick` out."""
 
     def __init__(self, config: PipelineConfig | None = None, name: str = "gyrocompass_node") -> None:
         self.name = name
@@ -442,17 +351,20 @@ class CompassPipeline:
         )
 
     # -- inputs --------------------------------------------------------------------------------
-    def _reject(self, source: str, receive_ns: int, reason: str) -> str:
+    @property
+    def rejected(self) -> dict[str, int]:
+        """Inputs rejected so far, by kind (fix, vel, odom)."""
+        return dict(self._rejected)
+
+    def reject(self, source: str, receive_ns: int, reason: str) -> str:
+        """Count an input of kind ``source`` refused at the door (e.g. :class:`InputRejected`); the reason
+        shows in the status while it is recent. Returns the reason."""
         self._rejected[source] += 1
         self._last_reject[source] = (int(receive_ns), reason)
         return reason
 
-    def on_fix(self, msg: NavSatFix, receive_ns: int) -> str | None:
-        """Take a NavSatFix received at ``receive_ns``; returns the rejection reason or None."""
-        try:
-            sample = parse_fix(msg, receive_ns, self.params)
-        except InputRejected as error:
-            return self._reject(INPUT_FIX, receive_ns, str(error))
+    def take_fix(self, sample: FixSample, receive_ns: int) -> str | None:
+        """Take a checked fix received at ``receive_ns``; returns why it was not used, or None."""
         jump_back_ns = int(self.estimator.jump_back_s * NS)
         if self._fix is not None and sample.stamp_ns < self._fix.stamp_ns - jump_back_ns:
             self._fix_base = None  # stamps jumped back (a looping bag): their time base is new
@@ -466,24 +378,11 @@ class CompassPipeline:
         self._fix_base = _least(self._fix_base, int(receive_ns) - sample.stamp_ns)
         return None
 
-    def on_vel(self, msg: TwistStamped, receive_ns: int) -> str | None:
-        """Take a TwistStamped (ENU) received at ``receive_ns``; ignored unless velocity_source = vel."""
-        if self.config.velocity_source != INPUT_VEL:
-            return "ignored: velocity_source is not vel"
-        try:
-            sample = parse_vel(msg, receive_ns)
-        except InputRejected as error:
-            return self._reject(INPUT_VEL, receive_ns, str(error))
-        return self._take_velocity(sample, receive_ns)
-
-    def on_odom(self, msg: Odometry, receive_ns: int) -> str | None:
-        """Take an Odometry received at ``receive_ns``; ignored unless velocity_source = odom."""
-        if self.config.velocity_source != INPUT_ODOM:
-            return "ignored: velocity_source is not odom"
-        try:
-            sample = parse_odom(msg, receive_ns, self.config.odom_twist_frame)
-        except InputRejected as error:
-            return self._reject(INPUT_ODOM, receive_ns, str(error))
+    def take_velocity(self, sample: VelSample, source: str, receive_ns: int) -> str | None:
+        """Take a checked velocity sample of kind ``source`` (vel or odom) received at ``receive_ns``;
+        ignored unless it is the configured ``velocity_source``. Returns why it was not used, or None."""
+        if self.config.velocity_source != source:
+            return f"ignored: velocity_source is not {source}"
         return self._take_velocity(sample, receive_ns)
 
     def _take_velocity(self, sample: VelSample, receive_ns: int) -> str | None:
@@ -653,15 +552,16 @@ class CompassPipeline:
         self._integrated_s = 0.0
 
     # -- the tick ------------------------------------------------------------------------------
-    def tick(self, now_ns: int) -> list[tuple[str, Any]]:
-        """Advance the compass to ``now_ns`` and return the ``(topic, message)`` pairs to publish."""
+    def tick(self, now_ns: int) -> SensorTick:
+        """Advance the compass to ``now_ns`` (the clock) and return what it shows then, and the status
+        when diagnostics are due."""
         now = int(now_ns)
         if self._last_tick is not None and now < self._last_tick:
             self._clock_jumped_back(now)
         fresh = self._fresh(now) and self._held is not None and self._fix is not None
-        out: list[tuple[str, Any]] = []
         state_time = now - self.delay_ns
         step_problem = ""
+        heading: HeadingOutput | None = None
         try:
             if self._stepper is None:
                 if fresh and self._window_filled(state_time):
@@ -681,18 +581,18 @@ class CompassPipeline:
             self._event(now, f"integration stopped: {error}; restarting from the next valid inputs")
         if self._stepper is not None:
             if self._last_output_ns is None or state_time > self._last_output_ns:
-                output = self._output(state_time, now, fresh, step_problem)
-                self.latest = output
+                heading = self._output(state_time, now, fresh, step_problem)
+                self.latest = heading
                 self._last_output_ns = state_time
-                out.extend(self._messages(output))
         else:
             self.state = STATE_INVALID
             self.message = self._waiting_message(now)
         self._last_tick = now
+        status = None
         if self._last_diag is None or now - self._last_diag >= DIAGNOSTICS_PERIOD_NS:
             self._last_diag = now
-            out.append((TOPIC_DIAGNOSTICS, self.diagnostics(now)))
-        return out
+            status = self.status(now)
+        return SensorTick(heading, status)
 
     def _pieces(self, t0: int, t1: int) -> list[tuple[int, int]]:
         """The pieces (≤ MOTION_STEP_S, at most MAX_MOTION_PIECES) of the step from t0 to t1 (the last
@@ -819,27 +719,45 @@ class CompassPipeline:
         return (math.radians(self.config.heading_accuracy_deg) / math.cos(latitude)) ** 2
 
     def _output(self, t: int, now: int, fresh: bool, step_problem: str = "") -> HeadingOutput:
-        """The compass reading at state time t (inputs judged at clock time ``now``); ``step_problem``:
-        why the motion of the step to t was not supported by the inputs ("" if it was)."""
+        """The compass reading for the tick at clock time ``now`` from the state at state time t.
+
+        ``output_time: present`` (default): for, and stamped, ``now``: the state predicted from t to now
+        (:meth:`_predict`), the ship's heading from the newest input carried forward by its rate.
+        ``state``: for, and stamped, t. Whether the inputs support it is judged at t (the authoritative
+        state): ``step_problem`` says why the motion of the step to t was not supported ("" if it was).
+        """
         assert self._stepper is not None
         motion, est, problem = self._motion(t, fresh)
         if step_problem and not problem:
             problem = f"step integrated on unsupported motion: {step_problem}"
-        alpha, beta, gamma, delta = self._stepper.state
         eq = equilibrium(motion, self.params)
-        psi, psi_rate = self._true_heading(t, motion, fresh)
-        alpha_rate = rates(self._stepper.state, motion, self.constants)[0]
+        if self.config.output_time == OUTPUT_PRESENT and now > t:
+            stamp = now
+            state, motion_out = self._predict(self._stepper.state, motion, t, now, fresh)
+            alpha_star = velocity_deviation(motion_out, self.params)  # (3.3) at the present
+        else:
+            stamp, state, motion_out, alpha_star = t, self._stepper.state, motion, eq.alpha_star
+        alpha, beta, gamma, delta = state
+        psi, psi_rate = self._true_heading(stamp, motion_out, fresh)
+        alpha_rate = rates(state, motion_out, self.constants)[0]
         indicated = (psi + alpha) % TWO_PI
         indicated_rate = psi_rate + alpha_rate
         mode = self.config.correction
         correction, correction_rate = 0.0, 0.0
         if mode == "auto" and fresh:
-            correction, correction_rate = eq.alpha_star, self._alpha_star_rate(motion)
+            correction, correction_rate = alpha_star, velocity_deviation_rate(motion_out, self.params)
         elif mode == "manual":
-            correction, correction_rate = self._manual_correction(indicated, indicated_rate)
+            correction, correction_rate = manual_correction(
+                indicated,
+                indicated_rate,
+                self.config.manual_speed_mps,
+                math.radians(self.config.manual_latitude_deg),
+                self.params,
+            )
         heading = (indicated - correction) % TWO_PI
-        x1 = wrap_angle(alpha - eq.alpha_star)
-        accuracy = math.radians(self.config.heading_accuracy_deg) / math.cos(motion.latitude)
+        x1 = wrap_angle(alpha - alpha_star)
+        latitude = motion_out.latitude
+        accuracy = math.radians(self.config.heading_accuracy_deg) / math.cos(latitude)
         self._problem = problem if fresh else ""
         if not fresh:
             self.state = STATE_INVALID if self._recent_rejection(now) else STATE_STALE
@@ -849,7 +767,7 @@ class CompassPipeline:
             variance = UNKNOWN_VARIANCE
             self._unsupported += 1
         else:
-            variance = self.static_variance(motion.latitude) + self._torque_variance(motion.latitude)
+            variance = self.static_variance(latitude) + self._torque_variance(latitude)
             if self._recent_rejection(now) or not est.ready:
                 self.state = STATE_DEGRADED
             elif abs(x1) > accuracy:
@@ -858,7 +776,7 @@ class CompassPipeline:
                 self.state = STATE_SETTLED
         self.message = self._state_message(now, fresh, est)
         return HeadingOutput(
-            stamp_ns=t,
+            stamp_ns=stamp,
             heading=heading,
             rate_of_turn=indicated_rate - correction_rate,
             true_heading=psi,
@@ -869,33 +787,80 @@ class CompassPipeline:
             beta=beta,
             gamma=gamma,
             delta=delta,
-            alpha_star=eq.alpha_star,
+            alpha_star=alpha_star,
             delta_star=eq.delta_star,
             x1=x1,
             total_deviation=wrap_angle(heading - psi),
             correction=correction,
-            latitude=motion.latitude,
+            latitude=latitude,
             state=self.state,
             supported=fresh and not problem,
+            state_time_ns=t,
         )
 
-    def _alpha_star_rate(self, motion: MotionInput) -> float:
-        """dα*/dt [rad/s] of (3.3) along the motion: E = RU cos φ + v_E, N = v_N, φ' = v_N/R."""
-        earth = self.params.earth
-        e = earth.radius * earth.rotation_rate * math.cos(motion.latitude) + motion.v_east
-        n = motion.v_north
-        e_dot = motion.a_east - earth.rotation_rate * math.sin(motion.latitude) * motion.v_north
-        return (e * motion.a_north - n * e_dot) / (e * e + n * n)
+    def _present_motion(self, motion: MotionInput, now: int, fresh: bool) -> tuple[MotionInput, int | None]:
+        """The ship's motion at clock time ``now`` from the newest inputs, and the clock time of the
+        newest velocity sample (None when the motion is held).
 
-    def _manual_correction(self, heading: float, heading_rate: float) -> tuple[float, float]:
-        """α* (3.3) from manual speed and latitude, resolved along the compass heading, and its rate."""
-        earth = self.params.earth
-        v = self.config.manual_speed_mps
-        e0 = earth.radius * earth.rotation_rate * math.cos(math.radians(self.config.manual_latitude_deg))
-        s, c = math.sin(heading), math.cos(heading)
-        e, n = e0 + v * s, v * c
-        d_dpsi = (e * (-v * s) - n * (v * c)) / (e * e + n * n)
-        return math.atan2(n, e), d_dpsi * heading_rate
+        Velocity: the newest sample carried forward by the acceleration of the fit over the last window
+        (evaluated at its end), over at most ``input_timeout_s``; latitude: the newest fix carried by
+        φ' = v_N/R. Stale inputs (or no fit yet): the state-time motion, held.
+        """
+        newest = self.estimator.newest_ns
+        if not fresh or newest is None or self._held is None or self._fix is None:
+            return motion, None
+        end = self.estimator.estimate_at(newest)
+        if end is None or not end.ready:
+            return motion, None
+        newest_clock = newest + self._offset(self._vel_base)
+        timeout = self.config.input_timeout_s
+        age = min((now - newest_clock) / NS, timeout)
+        _, v_east, v_north = self._held
+        v_east += end.a_east * age
+        v_north += end.a_north * age
+        fix = self._fix
+        tau_fix = min((now - self._offset(self._fix_base) - fix.stamp_ns) / NS, timeout)
+        limit = self.params.latitude_limit - 1e-9
+        latitude = min(max(fix.latitude + v_north * tau_fix / self.params.earth.radius, -limit), limit)
+        return MotionInput(latitude, v_east, v_north, end.a_east, end.a_north), newest_clock
+
+    def _predict(
+        self, state: tuple[float, float, float, float], motion: MotionInput, t: int, now: int, fresh: bool
+    ) -> tuple[tuple[float, float, float, float], MotionInput]:
+        """A throw-away prediction of the state from state time t to clock time ``now`` (RK4 without
+        random torque, substeps ≤ ``max_step_s``), and the motion at ``now``.
+
+        Up to half a window before the newest velocity sample, the motion is the state time's (the
+        centred fit knows it); from there on, the newest sample carried along the last window's
+        acceleration (:meth:`_present_motion`), each piece on its midpoint's motion.
+        """
+        present, newest_clock = self._present_motion(motion, now, fresh)
+        half = int(self.config.accel_window_s * NS) // 2
+        split = t if newest_clock is None else min(max(newest_clock - half, t), now)
+        c = self.constants
+        zero = (0.0, 0.0, 0.0, 0.0)
+        a, b, g, d = state
+        for begin, end in ((t, split), (split, now)):
+            if end <= begin:
+                continue
+            if begin == t and newest_clock is not None:
+                piece = motion
+            else:
+                mid_age = (now - (begin + end) / 2) / NS
+                piece = MotionInput(
+                    present.latitude,
+                    present.v_east - present.a_east * mid_age,
+                    present.v_north - present.a_north * mid_age,
+                    present.a_east,
+                    present.a_north,
+                )
+            frame = frame_of(piece, c)
+            dt = (end - begin) / NS
+            substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
+            h = dt / substeps
+            for _ in range(substeps):
+                a, b, g, d = rk4_step(a, b, g, d, h, frame, c, zero)
+        return (a, b, g, d), present
 
     def _recent_rejection(self, now: int) -> bool:
         """The newest message of some input was rejected within the timeout."""
@@ -926,136 +891,58 @@ class CompassPipeline:
             parts.append(self._last_event)
         return "; ".join(parts) if parts else self.state
 
-    # -- diagnostics ---------------------------------------------------------------------------
-    def diagnostics(self, now: int) -> DiagnosticArray:
-        """The 1 Hz DiagnosticArray: state, gyrosphere angles, correction mode, input ages."""
-        status = DiagnosticStatus()
-        status.name = f"{self.name}: gyrocompass"
-        status.hardware_id = f"gyrocompass_sim/{self.params.name}"
-        status.level = _LEVELS[self.state]
-        status.message = f"{self.state}: {self.message}" if self.message != self.state else self.state
+    # -- status ------------------------------------------------------------------------------
+    def status(self, now: int) -> SensorStatus:
+        """The sensor's status at clock time ``now`` (what the diagnostics show)."""
 
-        def age(rx: int | None) -> str:
-            return "never" if rx is None else f"{max(0, now - rx) / NS:.3f}"
+        def age(rx: int | None) -> float | None:
+            return None if rx is None else max(0, now - rx) / NS
 
         est = self.estimator.estimate_at(now - self.delay_ns - self._offset(self._vel_base))
-        lag = self.input_lag_s(now - self.delay_ns)
         out = self.latest if self._stepper is not None else None
         correction_active = self.config.correction
         if self.config.correction == "auto" and (out is None or not out.valid):
             correction_active = "off (auto fallback: no valid inputs)"
-        values = {
-            "state": self.state,
-            "correction": self.config.correction,
-            "correction_active": correction_active,
-            "compass": self.params.name,
-            "epsilon_deg": f"{math.degrees(self.params.epsilon):.4f}",
-            "start": self.config.start,
-            "start_heading_error_deg": f"{self.config.start_heading_error_deg:g}",
-            "fix_age_s": age(self._fix_rx),
-            f"{self.config.velocity_source}_age_s": age(self._vel_rx),
-            "input_timeout_s": f"{self.config.input_timeout_s:g}",
-            "accel_ready": str(bool(est and est.ready)).lower(),
-            "accel_samples": str(est.samples if est else 0),
-            "accel_window_s": f"{self.config.accel_window_s:g}",
-            "accel_fit_order": str(self.config.accel_fit_order),
-            "output_delay_s": f"{self.delay_ns / NS:g}",
-            "input_lag_s": "never" if lag is None else f"{lag:.3f}",
-            f"{self.config.velocity_source}_stamp_offset_s": f"{self._offset(self._vel_base) / NS:.3f}",
-            "fix_stamp_offset_s": f"{self._offset(self._fix_base) / NS:.3f}",
-            "unsupported_outputs": str(self._unsupported),
-            "reintegrating_s": "0"
-            if self._shadow is None or self._t_state is None
-            else f"{(self._t_state - self._shadow.t) / NS:.3f}",
-            "reintegrations": str(self._reintegrations),
-            "reintegrations_abandoned": str(self._abandoned),
-            "estimator_resets": str(self.estimator.resets),
-            "out_of_order_dropped": str(self._out_of_order),
-            "clock_jumps_back": str(self._clock_jumps),
-            "rejected_fix": str(self._rejected[INPUT_FIX]),
-            f"rejected_{self.config.velocity_source}": str(self._rejected[self.config.velocity_source]),
-            "integration_time_s": f"{self._integrated_s:.3f}",
-            "started_at_s": "never" if self._start_ns is None else f"{self._start_ns / NS:.9f}",
-        }
-        if out is not None:
-            values.update(
-                {
-                    "heading_deg": f"{math.degrees(out.heading):.4f}",
-                    "heading_variance_rad2": f"{out.variance:.6e}",
-                    "supported": str(out.supported).lower(),
-                    "alpha_rad": f"{out.alpha:.9e}",
-                    "beta_rad": f"{out.beta:.9e}",
-                    "gamma_rad": f"{out.gamma:.9e}",
-                    "delta_rad": f"{out.delta:.9e}",
-                    "delta_star_rad": f"{out.delta_star:.9e}",
-                    "alpha_star_rad": f"{out.alpha_star:.9e}",
-                    "ballistic_deviation_rad": f"{out.x1:.9e}",
-                    "latitude_deg": f"{math.degrees(out.latitude):.6f}",
-                }
-            )
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array = DiagnosticArray()
-        array.header.stamp = ns_to_stamp(now)
-        array.status = [status]
-        return array
-
-    # -- publishing ----------------------------------------------------------------------------
-    def _messages(self, out: HeadingOutput) -> list[tuple[str, Any]]:
-        frame = self.config.frame_id
-        msgs: list[tuple[str, Any]] = [
-            (TOPIC_HEADING, imu_message(out.stamp_ns, frame, out.heading, out.rate_of_turn, out.variance)),
-            (
-                TOPIC_DEVIATION,
-                deviation_message(out.stamp_ns, frame, out.alpha_star, out.x1, out.total_deviation),
-            ),
-        ]
-        if self.config.publish_true_heading:
-            msgs.append((TOPIC_TRUE, imu_message(out.stamp_ns, frame, out.true_heading, out.true_rate, 0.0)))
-        return msgs
-
-
-# ----------------------------------------------------------------------------------------------
-# Publishing: message builders
-# ----------------------------------------------------------------------------------------------
-def heading_to_yaw(heading: float) -> float:
-    """ENU yaw = π/2 − heading, wrapped to (−π, π] [rad] (REP-103)."""
-    return wrap_angle(math.pi / 2 - heading)
-
-
-def _diag3(a: float, b: float, c: float) -> Sequence[float]:
-    return [a, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, c]
-
-
-def imu_message(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: float, variance: float) -> Imu:
-    """sensor_msgs/Imu (REP-145): yaw-only ENU orientation, heading variance in orientation_covariance[8],
-    roll/pitch unknown (:data:`UNKNOWN_VARIANCE`), yaw rate −rate_of_turn in angular_velocity.z,
-    no linear acceleration (covariance[0] = −1)."""
-    msg = Imu()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    yaw = heading_to_yaw(heading)
-    msg.orientation.z = math.sin(yaw / 2)
-    msg.orientation.w = math.cos(yaw / 2)
-    msg.orientation_covariance = _diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, variance)
-    msg.angular_velocity.z = -rate_of_turn
-    msg.angular_velocity_covariance = _diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, RATE_OF_TURN_VARIANCE)
-    msg.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    return msg
-
-
-def deviation_message(
-    stamp_ns: int, frame_id: str, alpha_star: float, x1: float, total: float
-) -> Vector3Stamped:
-    """geometry_msgs/Vector3Stamped [rad]: x = α*, y = x1 = α − α*, z = published − true heading."""
-    msg = Vector3Stamped()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.vector.x, msg.vector.y, msg.vector.z = float(alpha_star), float(x1), float(total)
-    return msg
-
-
-def imu_heading(msg: Imu) -> float:
-    """The heading [rad, clockwise from North, in [0, 2π)] carried by an Imu from :func:`imu_message`."""
-    q = msg.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-    return (math.pi / 2 - yaw) % TWO_PI
+        source = self.config.velocity_source
+        message = f"{self.state}: {self.message}" if self.message != self.state else self.state
+        reintegrating = 0.0
+        if self._shadow is not None and self._t_state is not None:
+            reintegrating = (self._t_state - self._shadow.t) / NS
+        return SensorStatus(
+            stamp_ns=now,
+            name=self.name,
+            compass=self.params.name,
+            level=LEVELS[self.state],
+            state=self.state,
+            message=message,
+            correction=self.config.correction,
+            correction_active=correction_active,
+            epsilon=self.params.epsilon,
+            start=self.config.start,
+            start_heading_error_deg=self.config.start_heading_error_deg,
+            velocity_source=source,
+            fix_age_s=age(self._fix_rx),
+            velocity_age_s=age(self._vel_rx),
+            input_timeout_s=self.config.input_timeout_s,
+            accel_ready=bool(est and est.ready),
+            accel_samples=est.samples if est else 0,
+            accel_window_s=self.config.accel_window_s,
+            accel_fit_order=self.config.accel_fit_order,
+            output_time=self.config.output_time,
+            output_delay_s=self.delay_ns / NS,
+            input_lag_s=self.input_lag_s(now - self.delay_ns),
+            velocity_stamp_offset_s=self._offset(self._vel_base) / NS,
+            fix_stamp_offset_s=self._offset(self._fix_base) / NS,
+            unsupported_outputs=self._unsupported,
+            reintegrating_s=reintegrating,
+            reintegrations=self._reintegrations,
+            reintegrations_abandoned=self._abandoned,
+            estimator_resets=self.estimator.resets,
+            out_of_order_dropped=self._out_of_order,
+            clock_jumps_back=self._clock_jumps,
+            rejected_fix=self._rejected[INPUT_FIX],
+            rejected_velocity=self._rejected[source],
+            integration_time_s=self._integrated_s,
+            started_at_s=None if self._start_ns is None else self._start_ns / NS,
+            output=out,
+        )

@@ -1,7 +1,7 @@
-"""Parameters of ``gyrocompass_node``: names, defaults, ranges and validation (ROS-free).
+"""Parameters of the sensor (``gyrocompass_node``): names, defaults, ranges and validation (ROS-free).
 
 The node declares these with descriptors; the same table validates them in the node's
-set-parameters callback and in offline users of :class:`~gyrocompass_sim.ros.pipeline.CompassPipeline`.
+set-parameters callback and in offline users of :class:`~gyrocompass_sim.sensor.compass.CompassSensor`.
 A rejection raises :class:`ParameterError` whose message names the parameter, the value and the
 allowed range. Angles in degrees only in names ending ``_deg``; everything else SI.
 """
@@ -122,6 +122,13 @@ SPECS: tuple[ParameterSpec, ...] = (
         choices=(1, 2),
     ),
     ParameterSpec(
+        "output_time",
+        "present",
+        "what time the outputs describe and are stamped with: present (the tick's clock time, the state "
+        "predicted over the output delay) or state (the integrated state's time, output delay behind)",
+        choices=("present", "state"),
+    ),
+    ParameterSpec(
         "cog_min_speed_mps", 0.5, "below this speed the course over ground is held [m/s]", 0.0, 10.0
     ),
     ParameterSpec(
@@ -223,6 +230,7 @@ class PipelineConfig:
     accel_window_s: float = 4.0
     accel_fit_order: int = 2
     input_latency_s: float = 0.5
+    output_time: str = "present"
     cog_min_speed_mps: float = 0.5
     bag_path: str = ""
 
