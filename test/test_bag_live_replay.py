@@ -31,7 +31,16 @@ from gyrocompass_sim.bag.replay import replay  # noqa: E402
 from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
 
 BIN = Path(sys.executable).parent
-NODE_PARAMS = {"start": "zero", "design_latitude_deg": 60.0, "rate_hz": 2.0, "publish_true_heading": False}
+# output_time: state compares the authoritative integrated state, which depends only on the samples'
+# stamps and values; a present-time output also depends on which samples had arrived at each tick
+# (transport latency), which a replay cannot know (test_sensor_present covers the present outputs).
+NODE_PARAMS = {
+    "start": "zero",
+    "design_latitude_deg": 60.0,
+    "rate_hz": 2.0,
+    "publish_true_heading": False,
+    "output_time": "state",
+}
 
 
 def test_live_node_and_offline_replay_agree(tmp_path):

@@ -68,6 +68,7 @@ from ..sensor.config import SPECS, ParameterSpec, PipelineConfig, validate_param
 from ..sensor.samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, NS
 from ..sensor.ticker import GridTicker
 from ..signals import StopFlag
+from .node_help import help_text, wants_help
 
 if TYPE_CHECKING:
     from ..bag.bagio import BagWriter
@@ -419,7 +420,12 @@ class GyrocompassNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``gyrocompass_node`` console script: 0 after SIGINT/SIGTERM, 2 on a bad
-    parameter or bag path (one line on stderr)."""
+    parameter or bag path (one line on stderr); ``--help`` prints the parameters and exits 0."""
+    if wants_help(args):
+        rows = ((s.name, s.default, s.allowed, s.description) for s in SPECS)
+        summary = (__doc__ or "").strip().split("\n\n")[0]
+        sys.stdout.write(help_text("gyrocompass_node", summary, rows))
+        return 0
     code = 0
     # Flag-only SIGINT/SIGTERM handlers (rclpy's would raise KeyboardInterrupt at an arbitrary point,
     # possibly between publishing a message and writing it to the bag): the spin loop ends at its next turn.

@@ -37,6 +37,7 @@ from ..core.params import EarthConstants, ParameterError
 from ..core.scenarios import ScenarioSpec, ShipTrack
 from ..rosmsg.contract import fix_message, ns_to_stamp, odom_message, vel_message
 from ..sensor.samples import NS
+from .node_help import help_text, wants_help
 
 _SPEC = ScenarioSpec()
 SCENARIO_FIELDS = tuple(ScenarioSpec.__dataclass_fields__)
@@ -248,7 +249,15 @@ class ShipMotionNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of the ``ship_motion_node`` console script."""
+    """Entry point of the ``ship_motion_node`` console script; ``--help`` prints the parameters."""
+    if wants_help(args):
+        rows = (
+            (name, default, "any" if bounds is None else f"[{bounds[0]:g}, {bounds[1]:g}]", meaning)
+            for name, default, meaning, bounds in SHIP_PARAMETERS
+        )
+        summary = (__doc__ or "").strip().split("\n\n")[0]
+        sys.stdout.write(help_text("ship_motion_node", summary, rows))
+        return 0
     rclpy.init(args=args)
     node = None
     code = 0

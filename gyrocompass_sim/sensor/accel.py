@@ -119,6 +119,11 @@ class AccelerationEstimator:
         """(stamp [ns], v_E, v_N [m/s]) of the newest sample."""
         return self._samples[-1] if self._samples else None
 
+    def samples_after(self, stamp_ns: int) -> list[tuple[int, float, float]]:
+        """The raw samples (stamp [ns], v_E, v_N [m/s]) with stamps after ``stamp_ns``, oldest first."""
+        first = bisect.bisect_right(self._samples, int(stamp_ns), key=_stamp)
+        return [self._samples[i] for i in range(first, len(self._samples))]
+
     def add(self, stamp_ns: int, v_east: float, v_north: float) -> str:
         """Add one sample; returns ``ok``, ``duplicate``, ``out_of_order``, ``reset`` or ``rejected``."""
         if not (math.isfinite(v_east) and math.isfinite(v_north)):

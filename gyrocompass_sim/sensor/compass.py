@@ -113,6 +113,8 @@ MAX_MOTION_PIECES = 100
 CATCH_UP_S = 300.0
 """Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
 running behind the clock (a node catching up on sim-time grid points) still find their windows."""
+PREDICT_PIECE_S = 0.25
+"""Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped)."""
 OUTPUT_PRESENT, OUTPUT_STATE = "present", "state"
 """Values of ``output_time``: outputs for the tick's clock time (default), or for the state time."""
 
@@ -828,34 +830,40 @@ class CompassSensor:
         self, state: tuple[float, float, float, float], motion: MotionInput, t: int, now: int, fresh: bool
     ) -> tuple[tuple[float, float, float, float], MotionInput]:
         """A throw-away prediction of the state from state time t to clock time ``now`` (RK4 without
-        random torque, substeps ≤ ``max_step_s``), and the motion at ``now``.
+        random torque), and the motion at ``now``.
 
-        Up to half a window before the newest velocity sample, the motion is the state time's (the
-        centred fit knows it); from there on, the newest sample carried along the last window's
-        acceleration (:meth:`_present_motion`), each piece on its midpoint's motion.
+        The velocity runs piecewise linearly through the state time's fitted velocity, the raw samples
+        after it (at most one node per :data:`PREDICT_PIECE_S`) and the present velocity
+        (:meth:`_present_motion`); each piece is integrated on its chord: the acceleration Δv/Δt and the
+        velocity at its midpoint. The compass reacts to the velocity change over the span (its
+        acceleration integrated), which the chords carry exactly, whatever the fit's lag at a turn's
+        start. Stale inputs: the held motion.
         """
         present, newest_clock = self._present_motion(motion, now, fresh)
-        half = int(self.config.accel_window_s * NS) // 2
-        split = t if newest_clock is None else min(max(newest_clock - half, t), now)
+        nodes: list[tuple[int, float, float]] = [(t, motion.v_east, motion.v_north)]
+        if newest_clock is not None:
+            offset = self._offset(self._vel_base)
+            min_gap = int(PREDICT_PIECE_S * NS)
+            for stamp, v_east, v_north in self.estimator.samples_after(t - offset):
+                clock = stamp + offset
+                if clock - nodes[-1][0] >= min_gap and now - clock >= min_gap // 2:
+                    nodes.append((clock, v_east, v_north))
+        nodes.append((now, present.v_east, present.v_north))
         c = self.constants
         zero = (0.0, 0.0, 0.0, 0.0)
+        radius = self.params.earth.radius
         a, b, g, d = state
-        for begin, end in ((t, split), (split, now)):
-            if end <= begin:
+        for (t0, ve0, vn0), (t1, ve1, vn1) in zip(nodes[:-1], nodes[1:], strict=True):
+            dt = (t1 - t0) / NS
+            if dt <= 0.0:
                 continue
-            if begin == t and newest_clock is not None:
+            if newest_clock is None:
                 piece = motion
             else:
-                mid_age = (now - (begin + end) / 2) / NS
-                piece = MotionInput(
-                    present.latitude,
-                    present.v_east - present.a_east * mid_age,
-                    present.v_north - present.a_north * mid_age,
-                    present.a_east,
-                    present.a_north,
-                )
+                v_north = 0.5 * (vn0 + vn1)
+                latitude = present.latitude - v_north * (now - (t0 + t1) / 2) / NS / radius
+                piece = MotionInput(latitude, 0.5 * (ve0 + ve1), v_north, (ve1 - ve0) / dt, (vn1 - vn0) / dt)
             frame = frame_of(piece, c)
-            dt = (end - begin) / NS
             substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
             h = dt / substeps
             for _ in range(substeps):

@@ -36,6 +36,10 @@ class ParameterSpec:
         """The allowed values as text, e.g. ``[0.1, 200]`` or ``{auto, manual, off}``."""
         if self.choices is not None:
             return "{" + ", ".join(str(c) for c in self.choices) + "}"
+        if isinstance(self.default, bool):
+            return "{true, false}"
+        if isinstance(self.default, str):
+            return "a string"
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "inf" if self.high is None else f"{self.high:g}"
         text = f"[{lo}, {hi}]"
