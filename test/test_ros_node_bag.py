@@ -78,6 +78,7 @@ def start_node(tmp_path, bag):
     params.write_text(
         "gyrocompass_node:\n  ros__parameters:\n"
         f"    use_sim_time: true\n    rate_hz: 10.0\n    input_timeout_s: 5.0\n    bag_path: '{bag}'\n"
+        "    output_time: state\n"  # the driver waits for the outputs of the state time of its last tick
     )
     log = open(tmp_path / "node.log", "w")  # closed by Driver.close
     process = subprocess.Popen(

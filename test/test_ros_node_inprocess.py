@@ -53,6 +53,7 @@ class Harness:
     """The compass node (sim time) plus a driver node publishing /clock, fix, vel and recording outputs."""
 
     def __init__(self, context, **params):
+        params.setdefault("output_time", "state")  # these tests check the state-time stamping
         overrides = [Parameter("use_sim_time", value=True)] + [
             Parameter(k, value=v) for k, v in params.items()
         ]

@@ -21,6 +21,7 @@ rclpy = pytest.importorskip("rclpy")
 import numpy as np  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve, simulate, wrap_angle  # noqa: E402
@@ -79,8 +80,14 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
     node = rclpy.create_node("sim_time_listener", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    headings, deviations = [], []
-    node.create_subscription(Imu, "heading", headings.append, 1000)
+    headings, deviations, clock, lead = [], [], [0], []
+
+    def on_heading(msg: Imu) -> None:  # stamp minus the newest /clock seen when it arrives [ns]
+        headings.append(msg)
+        lead.append(stamp_to_ns(msg.header.stamp) - clock[0])
+
+    node.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(0, stamp_to_ns(m.clock)), 1000)
+    node.create_subscription(Imu, "heading", on_heading, 1000)
     node.create_subscription(Vector3Stamped, "heading/deviation", deviations.append, 1000)
     ship = None
     try:
@@ -113,9 +120,9 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
             stdout=ship_log,
             stderr=subprocess.STDOUT,
         )
-        last_state_s = CLOCK_START_S + DURATION_S - 3.0  # the state lags the clock by 2 s + 1 s
+        last_s = CLOCK_START_S + DURATION_S  # present outputs: the last one is for the last clock value
         deadline = time.monotonic() + 90.0
-        while not (deviations and stamp_to_ns(deviations[-1].header.stamp) >= (last_state_s - 1.0) * NS):
+        while not (deviations and stamp_to_ns(deviations[-1].header.stamp) >= (last_s - 0.1) * NS):
             assert time.monotonic() < deadline, "the compass did not reach the end of the scenario"
             executor.spin_once(timeout_sec=0.05)
         assert ship.wait(30) == 0, (tmp_path / "ship.log").read_text()  # exits cleanly after duration_s
@@ -146,6 +153,11 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
             )
     rows = np.array(rows)
     assert len(rows) > 0.99 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
+    # Every heading is for a grid point of the clock step that brought it: stamp − clock in (−1 s, 0]
+    # (ten ticks per 1 s /clock step); none describes a time behind that step (the state is 3 s behind).
+    lead_s = np.array(lead[10:]) / NS
+    print(f"stamp - clock on arrival: {lead_s.min():.3f} .. {lead_s.max():.3f} s")
+    assert lead_s.max() <= 0.0 and lead_s.min() > -1.0 - 1e-9
     assert np.all(np.diff(rows[:, 0]) == pytest.approx(0.1, abs=1e-6))  # consecutive, none skipped
     t, d_heading, d_x1 = rows[:, 0], np.array([wrap_angle(v) for v in rows[:, 1]]), rows[:, 2]
     away = np.abs(t - TURN_START_S) > 4.0

@@ -39,11 +39,33 @@ from ..core import (
 )
 from ..core.params import CompassParameters
 from ..core.recorded import RecordedMotion
+from ..rosmsg.contract import (
+    FLAGGED_VARIANCE,
+    KEY_BETA,
+    KEY_COMPASS,
+    KEY_CORRECTION,
+    KEY_DELTA,
+    KEY_DELTA_STAR,
+    KEY_EPSILON,
+    KEY_GAMMA,
+    KEY_OUTPUT_TIME,
+    KEY_START,
+    KEY_STARTED_AT,
+    MESSAGE_TYPES,
+    STATE_KEYS,
+    TOPIC_DEVIATION,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_FIX,
+    TOPIC_HEADING,
+    TOPIC_VEL,
+    decode_deviation,
+    diagnostics_values,
+    is_flagged,
+    stamp_s,
+)
 from .bagio import BagError, bag_info, deserialize, fully_qualified, read_bag
 
-NS = 1_000_000_000
-FLAGGED_VARIANCE = 1e3
-"""A heading variance at or above this [rad²] marks an output the node flagged (stale/invalid inputs)."""
+__all__ = ["FLAGGED_VARIANCE", "Recording", "compare", "load", "write_report"]
 ARCMIN = 60.0 * 180.0 / math.pi
 
 TOLERANCES: dict[str, tuple[float, str]] = {
@@ -108,19 +130,15 @@ class Recording:
         return float(np.max(np.hypot(self.v_east, self.v_north))) if self.vel_t.size else 0.0
 
 
-def _stamp(msg: Any) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
-def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Recording:
+def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VEL) -> Recording:
     """Read the compass topics of a bag; raises :class:`BagError` when one is missing or mistyped."""
     info = bag_info(path)
     expected = {
-        fully_qualified(fix_topic): "sensor_msgs/msg/NavSatFix",
-        fully_qualified(vel_topic): "geometry_msgs/msg/TwistStamped",
-        "/heading/deviation": "geometry_msgs/msg/Vector3Stamped",
-        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-        "/heading": "sensor_msgs/msg/Imu",
+        fully_qualified(fix_topic): MESSAGE_TYPES[TOPIC_FIX],
+        fully_qualified(vel_topic): MESSAGE_TYPES[TOPIC_VEL],
+        fully_qualified(TOPIC_DEVIATION): MESSAGE_TYPES[TOPIC_DEVIATION],
+        fully_qualified(TOPIC_DIAGNOSTICS): MESSAGE_TYPES[TOPIC_DIAGNOSTICS],
+        fully_qualified(TOPIC_HEADING): MESSAGE_TYPES[TOPIC_HEADING],
     }
     for topic, msgtype in expected.items():
         actual = info.topic(topic).msgtype
@@ -133,23 +151,22 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
         topic = fully_qualified(message.topic)
         if topic == fully_qualified(fix_topic):
             if msg.status.status >= 0 and math.isfinite(msg.latitude):
-                fix.append((_stamp(msg), math.radians(msg.latitude)))
+                fix.append((stamp_s(msg), math.radians(msg.latitude)))
         elif topic == fully_qualified(vel_topic):
-            vel.append((_stamp(msg), msg.twist.linear.x, msg.twist.linear.y))
-        elif topic == "/heading/deviation":
-            dev.append((_stamp(msg), msg.vector.x, msg.vector.y, msg.vector.z))
-        elif topic == "/heading":
-            if not msg.orientation_covariance[8] < FLAGGED_VARIANCE:
-                flagged.add(_stamp(msg))
+            vel.append((stamp_s(msg), msg.twist.linear.x, msg.twist.linear.y))
+        elif topic == fully_qualified(TOPIC_DEVIATION):
+            dev.append((stamp_s(msg), *decode_deviation(msg)))
+        elif topic == fully_qualified(TOPIC_HEADING):
+            if is_flagged(msg):
+                flagged.add(stamp_s(msg))
         else:
-            for status in msg.status:
-                values = {kv.key: kv.value for kv in status.values}
-                if "beta_rad" not in values:
-                    continue
-                for key in ("compass", "epsilon_deg", "start", "started_at_s", "correction"):
-                    if key in values:
-                        meta[key] = values[key]
-                diag_rows.append((_stamp(msg), values))
+            values = diagnostics_values(msg)
+            if values is None or KEY_BETA not in values:
+                continue
+            for key in (KEY_COMPASS, KEY_EPSILON, KEY_START, KEY_STARTED_AT, KEY_CORRECTION, KEY_OUTPUT_TIME):
+                if key in values:
+                    meta[key] = values[key]
+            diag_rows.append((stamp_s(msg), values))
     if len(dev) < 4 or len(vel) < 4 or not fix:
         raise BagError(
             f"{path}: too few compass messages (deviation {len(dev)}, vel {len(vel)}, fix {len(fix)})"
@@ -159,8 +176,7 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
     dev_a = np.array([row for row in dev if row[0] not in flagged])
     if len(dev_a) < 4:
         raise BagError(f"{path}: fewer than 4 valid compass outputs ({dev_all} in all, the rest flagged)")
-    keys = ("alpha_rad", "beta_rad", "gamma_rad", "delta_rad", "delta_star_rad", "alpha_star_rad")
-    diag = {k: np.array([float(v[k]) for _, v in diag_rows]) for k in keys}
+    diag = {k: np.array([float(v[k]) for _, v in diag_rows]) for k in STATE_KEYS}
     return Recording(
         path=Path(path),
         fix_t=fix_a[:, 0],
@@ -181,8 +197,8 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
 
 def compass_of(recording: Recording, compass: str | None = None) -> CompassParameters:
     """The compass the node ran: name and ε from its diagnostics, unless ``compass`` is given."""
-    name = compass or recording.meta.get("compass", "roitenberg1964")
-    epsilon = recording.meta.get("epsilon_deg")
+    name = compass or recording.meta.get(KEY_COMPASS, "roitenberg1964")
+    epsilon = recording.meta.get(KEY_EPSILON)
     return resolve(name, math.radians(60.0), epsilon=math.radians(float(epsilon)) if epsilon else None)
 
 
@@ -251,9 +267,28 @@ def check_velocity_deviation(rec: Recording, params: CompassParameters, report: 
     report.series["alpha_star"] = (t, rec.alpha_star[inside], theory)
 
 
-def resimulate(rec: Recording, params: CompassParameters, model: str) -> tuple[np.ndarray, np.ndarray]:
-    """x1 at the recording's deviation stamps from the core over the recorded inputs (same start)."""
+def resimulation_start(rec: Recording) -> tuple[float, str]:
+    """Where the re-simulation starts [s of the bag clock], and how that was chosen: at the time the
+    compass started (``started_at_s`` of its diagnostics) with its start mode, when the recorded inputs
+    cover it; else at the first recorded output (an older bag, or inputs recorded from later on)."""
+    started = rec.meta.get(KEY_STARTED_AT, "never")
+    try:
+        t_start = float(started)
+    except ValueError:
+        t_start = math.nan
+    if math.isfinite(t_start) and rec.vel_t.size and rec.vel_t[0] <= t_start <= rec.dev_t[-1]:
+        return (
+            t_start,
+            f"from the compass's recorded start at {t_start:.3f} s ({rec.meta.get(KEY_START, 'steady')})",
+        )
     t0 = float(rec.dev_t[0])
+    return t0, f"from the first recorded output at {t0:.3f} s (no usable started_at_s in the diagnostics)"
+
+
+def resimulate(rec: Recording, params: CompassParameters, model: str) -> tuple[np.ndarray, np.ndarray]:
+    """x1 at the recording's deviation stamps from the core over the recorded inputs, from the compass's
+    own start (:func:`resimulation_start`)."""
+    t0, _ = resimulation_start(rec)
     motion = RecordedMotion(rec.vel_t - t0, rec.v_east, rec.v_north)
     duration = float(rec.dev_t[-1] - t0)
     interval = float(np.median(np.diff(rec.dev_t)))
@@ -265,7 +300,7 @@ def resimulate(rec: Recording, params: CompassParameters, model: str) -> tuple[n
         latitude,
         duration,
         interval,
-        start=rec.meta.get("start", "steady"),
+        start=rec.meta.get(KEY_START, "steady"),
         model=model,
         method="adaptive",
         rtol=1e-9,
@@ -288,7 +323,8 @@ def check_ballistic(rec: Recording, params: CompassParameters, report: Report) -
             tol,
             error <= tol,
             "rad",
-            f"peak |x1| {peak * ARCMIN:.2f}′, max difference {error * ARCMIN:.3f}′",
+            f"peak |x1| {peak * ARCMIN:.2f}′, max difference {error * ARCMIN:.3f}′; re-simulated "
+            f"{resimulation_start(rec)[1]}",
         )
     )
     report.series["ballistic"] = {"t": rec.dev_t, "recorded": rec.ballistic, "nonlinear": nonlinear}
@@ -299,7 +335,7 @@ def check_ballistic(rec: Recording, params: CompassParameters, report: Report) -
     departure = np.abs(linear - nonlinear) > 0.1 * peak
     first = float(rec.dev_t[np.argmax(departure)] - rec.dev_t[0]) if departure.any() else float("nan")
     rms = float(np.sqrt(np.mean((linear - nonlinear) ** 2)))
-    x4 = rec.diag["delta_rad"] - rec.diag["delta_star_rad"] if rec.diag_t.size else np.zeros(1)
+    x4 = rec.diag[KEY_DELTA] - rec.diag[KEY_DELTA_STAR] if rec.diag_t.size else np.zeros(1)
     report.checks.append(
         Check(
             "linear theory (4.3) vs nonlinear, RMS of x1 difference",
@@ -357,8 +393,8 @@ def check_space(rec: Recording, report: Report) -> None:
     """(3.8): β = γ = 0 and α = α* for the space gyrocompass."""
     tilt, alpha = TOLERANCES["space_tilt_rad"][0], TOLERANCES["space_alpha_rad"][0]
     for name, values, tol in (
-        ("β", rec.diag["beta_rad"], tilt),
-        ("γ", rec.diag["gamma_rad"], tilt),
+        ("β", rec.diag[KEY_BETA], tilt),
+        ("γ", rec.diag[KEY_GAMMA], tilt),
         ("x1 = α − α*", rec.ballistic, alpha),
     ):
         value = float(np.max(np.abs(values))) if values.size else float("nan")
@@ -375,14 +411,14 @@ def check_variance(
     grid = np.linspace(start, end, 7)[1:]
     columns = []
     for r in recs:
-        x2 = np.interp(grid, r.diag_t, r.diag["beta_rad"])
-        x3 = np.interp(grid, r.diag_t, r.diag["gamma_rad"])
-        x4 = np.interp(grid, r.diag_t, r.diag["delta_rad"] - r.diag["delta_star_rad"])
+        x2 = np.interp(grid, r.diag_t, r.diag[KEY_BETA])
+        x3 = np.interp(grid, r.diag_t, r.diag[KEY_GAMMA])
+        x4 = np.interp(grid, r.diag_t, r.diag[KEY_DELTA] - r.diag[KEY_DELTA_STAR])
         x1 = np.interp(grid, r.dev_t, r.ballistic)
         columns.append(np.vstack([x1, x2, x3, x4]))
     stack = np.array(columns)  # (bags, 4, times)
     variance = np.var(stack, axis=0, ddof=1)
-    started = float(recs[0].meta.get("started_at_s", recs[0].dev_t[0]))
+    started = float(recs[0].meta.get(KEY_STARTED_AT, recs[0].dev_t[0]))
     ff = fixed_foundation(float(np.mean(recs[0].latitude)), params)
     theory = ff.variance(grid - started, torque_psd_z, params)
     sigma = math.sqrt(2.0 / (n - 1))
@@ -533,9 +569,9 @@ def _plots(report: Report, out: Path) -> list[Path]:
     if diag is not None and diag["t"].size:
         fig, ax = plt.subplots(figsize=(10, 4))
         minutes = (diag["t"] - diag["t"][0]) / 60
-        ax.plot(minutes, diag["beta_rad"] * ARCMIN, label="β")
-        ax.plot(minutes, diag["gamma_rad"] * ARCMIN, label="γ")
-        ax.plot(minutes, (diag["delta_rad"] - diag["delta_star_rad"]) * ARCMIN / 10, label="(δ − δ*)/10")
+        ax.plot(minutes, diag[KEY_BETA] * ARCMIN, label="β")
+        ax.plot(minutes, diag[KEY_GAMMA] * ARCMIN, label="γ")
+        ax.plot(minutes, (diag[KEY_DELTA] - diag[KEY_DELTA_STAR]) * ARCMIN / 10, label="(δ − δ*)/10")
         ax.set_ylabel("[arcmin]")
         ax.set_xlabel("t [min]")
         ax.legend(fontsize=8)

@@ -228,8 +228,8 @@ class GyrocompassNode(Node):
         The bag tools are imported only here: without ``bag_path`` the node needs no rosbags."""
         from ..bag.bagio import BagError, BagWriter
 
-        bag = BagWriter(path)
         try:
+            bag = BagWriter(path)
             bag.open()
         except BagError as error:
             raise ParameterError(f"bag_path = {path!r}: {error}") from None

@@ -109,7 +109,11 @@ SPECS: tuple[ParameterSpec, ...] = (
         10.0,
     ),
     ParameterSpec(
-        "accel_window_s", 4.0, "window of the velocity fit; outputs are delayed by half of it [s]", 0.2, 120.0
+        "accel_window_s",
+        4.0,
+        "window of the velocity fit; the integrated state lags the clock by half of it (plus input_latency_s) [s]",
+        0.2,
+        120.0,
     ),
     ParameterSpec(
         "input_latency_s",
