@@ -31,7 +31,6 @@ DOMAIN_ID = 24
 ENV = {
     **os.environ,
     "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-    "ROS_LOCALHOST_ONLY": "1",
     "ROS_DOMAIN_ID": str(DOMAIN_ID),
 }
 os.environ.update(ENV)

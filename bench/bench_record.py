@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOCALHOST_ONLY": "1", "ROS_DOMAIN_ID": "79"}
+ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "79"}
 os.environ.update(ROS_ENV)
 
 import rclpy  # noqa: E402

@@ -112,7 +112,7 @@ def run_live(output_dir: Path, speedup: float = 100.0, timeout_s: float = 240.0)
     """Run ship_motion_node + gyrocompass_node in sim time, record the bag; returns its path."""
     bin_dir = Path(sys.executable).parent
     env = dict(os.environ)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_LOCALHOST_ONLY="1")
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.setdefault("ROS_DOMAIN_ID", "42")
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag = output_dir / f"live_circulation_60_{stamp}"

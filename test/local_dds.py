@@ -2,7 +2,7 @@
 
 import os
 
-LOCAL_DDS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+LOCAL_DDS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
 def local_dds_env(domain_id: int | None = None) -> dict[str, str]:

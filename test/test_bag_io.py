@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_LOCALHOST_ONLY"] = "1"
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 pytest.importorskip("rosbags", reason="rosbags not installed")
 from gyrocompass_sim.bag import (  # noqa: E402

@@ -24,7 +24,7 @@ import os
 from collections import deque
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_LOCALHOST_ONLY"] = "1"
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = "31"
 
 import pytest  # noqa: E402
@@ -35,16 +35,17 @@ import numpy as np  # noqa: E402
 
 from gyrocompass_sim.bag.compare import FLAGGED_VARIANCE  # noqa: E402
 from gyrocompass_sim.core import Circulation, MotionInput, resolve, simulate, velocity_deviation, wrap_angle  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
-from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402  # noqa: E402
     TOPIC_DEVIATION,
     TOPIC_DIAGNOSTICS,
     TOPIC_HEADING,
+    fix_message,
     imu_heading,
     stamp_to_ns,
+    vel_message,
 )
+from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
 
 NS = 1_000_000_000
 T0 = 1_000 * NS

@@ -31,8 +31,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.bag.bagio import bag_info, deserialize, read_bag  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import imu_heading, ns_to_stamp, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import fix_message, imu_heading, ns_to_stamp, stamp_to_ns, vel_message  # noqa: E402  # noqa: E402
 
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000

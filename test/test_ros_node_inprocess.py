@@ -26,8 +26,14 @@ from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.core import MotionInput, resolve, steady_start, velocity_deviation, wrap_angle  # noqa: E402
 from gyrocompass_sim.ros.gyrocompass_node import GyrocompassNode  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import UNKNOWN_VARIANCE, imu_heading, ns_to_stamp, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402  # noqa: E402
+    UNKNOWN_VARIANCE,
+    fix_message,
+    imu_heading,
+    ns_to_stamp,
+    stamp_to_ns,
+    vel_message,
+)
 
 NS = 1_000_000_000
 LAT = math.radians(60.0)

@@ -26,8 +26,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.core import MotionInput, resolve, steady_start, velocity_deviation, wrap_angle  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import imu_heading, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import fix_message, imu_heading, stamp_to_ns, vel_message  # noqa: E402  # noqa: E402
 
 BIN = Path(sys.executable).parent
 LAT = math.radians(60.0)

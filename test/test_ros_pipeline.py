@@ -8,7 +8,7 @@ import math
 import os
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_LOCALHOST_ONLY"] = "1"
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = "20"
 
 import pytest
@@ -33,22 +33,24 @@ from gyrocompass_sim.core import (  # noqa: E402
     wrap_angle,
     zero_start,
 )
-from gyrocompass_sim.sensor import nmea  # noqa: E402
-from gyrocompass_sim.sensor.accel import AccelerationEstimator  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import fix_message, odom_message, vel_message  # noqa: E402
-from gyrocompass_sim.sensor.config import PipelineConfig, validate_parameter  # noqa: E402
-from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402  # noqa: E402
     TOPIC_DEVIATION,
     TOPIC_DIAGNOSTICS,
     TOPIC_HEADING,
     TOPIC_TRUE,
     UNKNOWN_VARIANCE,
+    fix_message,
     heading_to_yaw,
     imu_heading,
     imu_message,
+    odom_message,
     stamp_to_ns,
+    vel_message,
 )
+from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
+from gyrocompass_sim.sensor import nmea  # noqa: E402
+from gyrocompass_sim.sensor.accel import AccelerationEstimator  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig, validate_parameter  # noqa: E402
 
 
 class THS(pynmea2.TalkerSentence):

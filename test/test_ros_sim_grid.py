@@ -31,15 +31,16 @@ from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve  # noqa: E402
 from gyrocompass_sim.ros.gyrocompass_node import MAX_TICKS_PER_CALLBACK, GyrocompassNode  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
-from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402  # noqa: E402
     TOPIC_DEVIATION,
     TOPIC_HEADING,
+    fix_message,
     ns_to_stamp,
     stamp_to_ns,
+    vel_message,
 )
+from gyrocompass_sim.rosmsg.pipeline import CompassPipeline  # noqa: E402
+from gyrocompass_sim.sensor.config import PipelineConfig  # noqa: E402
 
 NS = 1_000_000_000
 STEP_NS = NS // 10  # the 10 Hz grid and sample interval
@@ -48,7 +49,7 @@ DELAY_NS = 2_500_000_000  # accel_window_s / 2 + input_latency_s (defaults)
 LAT = math.radians(60.0)
 R = resolve("roitenberg1964", LAT).earth.radius
 SCENARIO = Circulation(15.0, math.pi / 2, 0.01745, start_time=3.0)  # the paper's turn, from 3 s on
-JUMP_S = 50  # a clock jump of 500 grid points (> MAX_TICKS_PER_CALLBACK)
+JUMP_S = 110  # a clock jump of 1100 grid points (> MAX_TICKS_PER_CALLBACK)
 
 
 @pytest.fixture(scope="module")

@@ -19,13 +19,18 @@ import pytest  # noqa: E402
 rclpy = pytest.importorskip("rclpy")
 
 import numpy as np  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve, simulate, wrap_angle  # noqa: E402
-from gyrocompass_sim.rosmsg.contract import imu_heading, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
+    KEY_OUTPUT_AGE_MAX,
+    diagnostics_values,
+    imu_heading,
+    stamp_to_ns,
+)
 
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
@@ -80,14 +85,12 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
     node = rclpy.create_node("sim_time_listener", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    headings, deviations, clock, lead = [], [], [0], []
-
-    def on_heading(msg: Imu) -> None:  # stamp minus the newest /clock seen when it arrives [ns]
-        headings.append(msg)
-        lead.append(stamp_to_ns(msg.header.stamp) - clock[0])
-
-    node.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(0, stamp_to_ns(m.clock)), 1000)
-    node.create_subscription(Imu, "heading", on_heading, 1000)
+    headings, deviations = [], []
+    node.create_subscription(Imu, "heading", headings.append, 1000)
+    diagnostics = []
+    node.create_subscription(
+        DiagnosticArray, "diagnostics", lambda m: diagnostics.append(diagnostics_values(m) or {}), 100
+    )
     node.create_subscription(Vector3Stamped, "heading/deviation", deviations.append, 1000)
     ship = None
     try:
@@ -152,12 +155,17 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
                 (t, imu_heading(msg) - ref.heading_corrected[i], by_stamp[stamp].vector.y - ref.x[0, i])
             )
     rows = np.array(rows)
+    gaps = np.flatnonzero(np.diff(rows[:, 0]) > 0.15)
+    last = diagnostics[-1] if diagnostics else {}
+    print(
+        f"{len(headings)} headings, {len(deviations)} deviations; gaps after t = {rows[gaps, 0][:10]}; node: "
+        f"ticks {last.get('ticks')}, skipped {last.get('skipped_ticks')}, late {last.get('late_ticks')}"
+    )
     assert len(rows) > 0.99 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
-    # Every heading is for a grid point of the clock step that brought it: stamp − clock in (−1 s, 0]
-    # (ten ticks per 1 s /clock step); none describes a time behind that step (the state is 3 s behind).
-    lead_s = np.array(lead[10:]) / NS
-    print(f"stamp - clock on arrival: {lead_s.min():.3f} .. {lead_s.max():.3f} s")
-    assert lead_s.max() <= 0.0 and lead_s.min() > -1.0 - 1e-9
+    # Every heading is for a grid point of the clock step that brought it: the node's own figure
+    # (clock at publication − stamp) is at most one /clock step (1 s: ten grid points per step).
+    print(f"node output_age_max_s {diagnostics[-1][KEY_OUTPUT_AGE_MAX]}")
+    assert 0.0 <= float(diagnostics[-1][KEY_OUTPUT_AGE_MAX]) <= 1.0 + 1e-9
     assert np.all(np.diff(rows[:, 0]) == pytest.approx(0.1, abs=1e-6))  # consecutive, none skipped
     t, d_heading, d_x1 = rows[:, 0], np.array([wrap_angle(v) for v in rows[:, 1]]), rows[:, 2]
     away = np.abs(t - TURN_START_S) > 4.0

@@ -163,7 +163,8 @@ def test_state_time_outputs_lag_the_present_in_a_turn() -> None:
     )
     lag_deg = np.degrees(on_arrival[in_turn])
     print(
-        f"state-time output on arrival in a 1 deg/s turn: {lag_deg.mean():+.3f} deg ({lag_deg.min():+.3f} .. {lag_deg.max():+.3f})"
+        f"state-time output on arrival in a 1 deg/s turn: {lag_deg.mean():+.3f} deg "
+        f"({lag_deg.min():+.3f} .. {lag_deg.max():+.3f})"
     )
     # turning to starboard at 1°/s: the output shows the heading of 2.5 s ago, 2.5° short
     assert np.all(np.abs(np.abs(lag_deg) - 2.5) < 0.1)

@@ -73,11 +73,12 @@ from .node_help import help_text, wants_help
 if TYPE_CHECKING:
     from ..bag.bagio import BagWriter
 
-INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+INPUT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
 """Best effort matches both reliable and best-effort publishers (drivers use either); deep enough for
-the samples of a coarse sim-time clock step (100 s of 10 Hz input)."""
-MAX_TICKS_PER_CALLBACK = 400
-"""Sim time: at most this many grid points are ticked per timer callback (40 s of sim time at 10 Hz)."""
+the samples of a coarse sim-time clock step (200 s of 10 Hz input)."""
+MAX_TICKS_PER_CALLBACK = 1000
+"""Sim time: at most this many grid points are ticked per timer callback (100 s of sim time at 10 Hz): a
+node stalled for a wall second at 100x catches up instead of skipping."""
 OUTPUT_DEPTH = MAX_TICKS_PER_CALLBACK + 10
 """Publisher history of the outputs: a whole callback's burst of ticks for a reliable subscriber."""
 DRAIN_LIMIT = 10_000
@@ -143,6 +144,7 @@ class GyrocompassNode(Node):
         self._ticks = 0
         self._late_ticks = 0
         self._last_tick_ns: int | None = None
+        self._output_age_max_ns = 0  # clock at publication − output stamp, largest so far (sim time)
         self._grid = GridTicker(int(round(NS / config.rate_hz)), MAX_TICKS_PER_CALLBACK)  # sim time
         self._received = {INPUT_FIX: 0, INPUT_VEL: 0, INPUT_ODOM: 0}
         self._bag: BagWriter | None = None
@@ -362,6 +364,7 @@ class GyrocompassNode(Node):
         if ticks:
             self._last_tick_ns = now
         for tick_ns in ticks:
+            self._output_age_max_ns = max(self._output_age_max_ns, now - tick_ns)
             self._run_tick(tick_ns)
 
     def _run_tick(self, tick_ns: int) -> None:
@@ -385,6 +388,7 @@ class GyrocompassNode(Node):
             late_ticks=self._late_ticks,
             skipped_ticks=self._grid.skipped,
             ticks_per_callback_max=self._grid.most,
+            output_age_max_s=self._output_age_max_ns / NS,
             received_fix=self._received[INPUT_FIX],
             received_velocity=self._received[source],
             fix_publishers=self._subscriptions_in[0].get_publisher_count(),

@@ -286,6 +286,9 @@ KEY_STARTED_AT = "started_at_s"
 KEY_CORRECTION = "correction"
 KEY_OUTPUT_TIME = "output_time"
 KEY_STATE_TIME = "state_time_s"
+KEY_OUTPUT_AGE_MAX = "output_age_max_s"
+"""Node: the largest clock − stamp of an output when it was published [s] (0 in real time; under sim time up
+to one /clock step, the grid points of a step being published when the step arrives)."""
 KEY_ALPHA = "alpha_rad"
 KEY_BETA = "beta_rad"
 KEY_GAMMA = "gamma_rad"
@@ -366,6 +369,7 @@ def node_key_values(
     late_ticks: int,
     skipped_ticks: int,
     ticks_per_callback_max: int,
+    output_age_max_s: float,
     received_fix: int,
     received_velocity: int,
     fix_publishers: int,
@@ -384,6 +388,7 @@ def node_key_values(
         "late_ticks": str(late_ticks),
         "skipped_ticks": str(skipped_ticks),
         "ticks_per_callback_max": str(ticks_per_callback_max),
+        KEY_OUTPUT_AGE_MAX: f"{output_age_max_s:.3f}",
         "received_fix": str(received_fix),
         f"received_{source}": str(received_velocity),
         "fix_publishers": str(fix_publishers),

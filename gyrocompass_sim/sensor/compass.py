@@ -90,8 +90,7 @@ from ..core import (
     wrap_angle,
     zero_start,
 )
-from ..core.dynamics import ModelConstants, frame_of, rates
-from ..core.integrate import rk4_step
+from ..core.dynamics import ModelConstants, frame_of, rates, rates_from_frame
 from .accel import AccelerationEstimator, VelocityEstimate
 from .config import PHYSICS_FIELDS, PipelineConfig
 from .samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, NS, TWO_PI, FixSample, HeadingHistory, VelSample
@@ -113,7 +112,7 @@ MAX_MOTION_PIECES = 100
 CATCH_UP_S = 300.0
 """Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
 running behind the clock (a node catching up on sim-time grid points) still find their windows."""
-PREDICT_PIECE_S = 0.25
+PREDICT_PIECE_S = 0.5
 """Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped)."""
 OUTPUT_PRESENT, OUTPUT_STATE = "present", "state"
 """Values of ``output_time``: outputs for the tick's clock time (default), or for the state time."""
@@ -830,7 +829,7 @@ class CompassSensor:
         self, state: tuple[float, float, float, float], motion: MotionInput, t: int, now: int, fresh: bool
     ) -> tuple[tuple[float, float, float, float], MotionInput]:
         """A throw-away prediction of the state from state time t to clock time ``now`` (RK4 without
-        random torque), and the motion at ``now``.
+        random torque; the midpoint rule per piece), and the motion at ``now``.
 
         The velocity runs piecewise linearly through the state time's fitted velocity, the raw samples
         after it (at most one node per :data:`PREDICT_PIECE_S`) and the present velocity
@@ -850,7 +849,6 @@ class CompassSensor:
                     nodes.append((clock, v_east, v_north))
         nodes.append((now, present.v_east, present.v_north))
         c = self.constants
-        zero = (0.0, 0.0, 0.0, 0.0)
         radius = self.params.earth.radius
         a, b, g, d = state
         for (t0, ve0, vn0), (t1, ve1, vn1) in zip(nodes[:-1], nodes[1:], strict=True):
@@ -866,8 +864,12 @@ class CompassSensor:
             frame = frame_of(piece, c)
             substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
             h = dt / substeps
-            for _ in range(substeps):
-                a, b, g, d = rk4_step(a, b, g, d, h, frame, c, zero)
+            for _ in range(substeps):  # the midpoint rule: the compass modes are slow (15-84 min)
+                k = rates_from_frame(a, b, g, d, frame, c)
+                k = rates_from_frame(
+                    a + 0.5 * h * k[0], b + 0.5 * h * k[1], g + 0.5 * h * k[2], d + 0.5 * h * k[3], frame, c
+                )
+                a, b, g, d = a + h * k[0], b + h * k[1], g + h * k[2], d + h * k[3]
         return (a, b, g, d), present
 
     def _recent_rejection(self, now: int) -> bool:

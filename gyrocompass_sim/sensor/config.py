@@ -111,7 +111,8 @@ SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "accel_window_s",
         4.0,
-        "window of the velocity fit; the integrated state lags the clock by half of it (plus input_latency_s) [s]",
+        "window of the velocity fit; the integrated state lags the clock by half of it "
+        "(plus input_latency_s) [s]",
         0.2,
         120.0,
     ),
