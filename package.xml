@@ -17,6 +17,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- rosbags, mcap and mcap-ros2-support have no rosdep key: pip install -r requirements-ros.txt
+       (the README, "Installing in a ROS 2 workspace"). Only the bag tools and bag_path need them. -->
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

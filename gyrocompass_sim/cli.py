@@ -28,6 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
         except ImportError:  # pragma: no cover - ROS wheels not installed
             continue
         bag_module.add_subcommands(sub)
+    for subparser in sub.choices.values():  # every --help shows the defaults
+        subparser.formatter_class = argparse.ArgumentDefaultsHelpFormatter
     return parser
 
 

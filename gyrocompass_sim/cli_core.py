@@ -305,6 +305,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         "--scenario",
         choices=("circulation", "steady", "speed-change", "course-change"),
         default="circulation",
+        help="ship motion",
     )
     spec = ScenarioSpec()
     p.add_argument("--speed", type=float, default=spec.speed_mps, help="(initial) speed [m/s]")
@@ -349,11 +350,11 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("montecarlo", help="variance growth under random M_z against (6.9)")
     _add_compass_options(p)
-    p.add_argument("--runs", type=int, default=2000)
+    p.add_argument("--runs", type=int, default=2000, help="number of random-torque trajectories")
     p.add_argument("--duration", type=float, default=3600.0, help="[s]")
     p.add_argument("--output-interval", type=float, default=60.0, help="[s]")
     p.add_argument("--step", type=float, default=1.0, help="RK4 step [s]")
     p.add_argument("--torque-psd", type=float, required=True, help="M_z intensity S_M [N²·m²·s]")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
     p.set_defaults(func=cmd_montecarlo)

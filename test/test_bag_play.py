@@ -109,8 +109,9 @@ def play(graph: Graph, bag: Path, *args: str) -> subprocess.Popen:
 
 def finish(graph: Graph, proc: subprocess.Popen, timeout: float = 40.0) -> str:
     assert graph.spin_until(lambda: proc.poll() is not None, timeout), "player did not finish"
-    _, err = proc.communicate()
+    out, err = proc.communicate()
     assert proc.returncode == 0, err
+    proc.summary = out  # the one summary line on stdout
     return err
 
 
@@ -125,6 +126,8 @@ def test_play_rate_scales_spacing_and_topics_filter(graph, tmp_path):
     proc = play(graph, bag, "--rate", str(rate), "--topics", "heading/deviation", "/diagnostics")
     assert graph.spin_until(lambda: len(dev) == N and len(diag) == 3, 40.0), (len(dev), len(diag))
     finish(graph, proc)
+    (line,) = proc.summary.splitlines()
+    assert line.startswith(f"played {N + 3} of {N + 3} messages (") and f"from {bag} in " in line
     graph.spin_until(lambda: False, 0.1)  # take anything left in the queues
     assert fix == []  # filtered out
     assert [m.vector.x for _, m in dev] == [float(i) for i in range(N)]

@@ -91,11 +91,12 @@ def publish_paced(publishers_and_makers, n: int, rate_hz: float = RATE_HZ) -> No
 def stop(proc: subprocess.Popen, signum: int, timeout: float = 20.0) -> str:
     proc.send_signal(signum)
     try:
-        _, err = proc.communicate(timeout=timeout)
+        out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.communicate()
         raise
+    proc.summary = out  # the one summary line on stdout
     return err
 
 
@@ -149,6 +150,10 @@ def test_sigint_no_loss_at_100hz(graph, tmp_path):
     assert "transient_local" in (bag / "metadata.yaml").read_text()
     values = [deserialize(m).linear_acceleration.x for m in read_bag(bag)]
     assert values == [float(i) for i in range(n)]
+    (line,) = proc.summary.splitlines()
+    assert (
+        line.startswith(f"recorded {n} messages on 1 topics in ") and f"to {bag}, stopped by SIGINT" in line
+    )
 
 
 @pytest.mark.parametrize("graph", [52], indirect=True)

@@ -127,3 +127,26 @@ def test_bad_input_exits_2_with_one_line_naming_the_input(args, names):
     assert len(lines) == 1, result.stderr
     assert names in lines[0]
     assert result.stdout == ""
+
+
+def test_every_option_has_a_help_line_and_help_shows_the_defaults(capsys):
+    import argparse
+
+    from gyrocompass_sim.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, subparser in sub.choices.items():
+        for action in subparser._actions:
+            if action.dest == "help":
+                continue
+            assert action.help, f"{name} {action.option_strings or action.dest} has no help line"
+        text = subparser.format_help()
+        for action in subparser._actions:
+            if (
+                action.option_strings
+                and action.default not in (None, argparse.SUPPRESS, False)
+                and action.help
+            ):
+                flag = action.option_strings[-1]
+                assert "(default:" in text, (name, flag)

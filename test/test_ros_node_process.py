@@ -184,3 +184,95 @@ def test_process_refuses_an_invalid_parameter_file(tmp_path):
     assert result.returncode == 2
     for word in ("rate_hz", "1000", "200"):
         assert word in result.stderr, result.stderr
+
+
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+
+
+def test_shipped_parameter_file_sets_every_parameter(context, tmp_path):
+    """config/gyrocompass_node.yaml lists every parameter with its default; a copy with every value
+    changed starts the node with exactly those values (read back over the parameter service)."""
+    import yaml
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    from gyrocompass_sim.sensor.config import SPECS
+
+    shipped = yaml.safe_load((CONFIG / "gyrocompass_node.yaml").read_text())["gyrocompass_node"][
+        "ros__parameters"
+    ]
+    assert sorted(shipped) == sorted(["use_sim_time", *(s.name for s in SPECS)])
+    for spec in SPECS:
+        assert shipped[spec.name] == spec.default, spec.name
+    changed = dict(shipped)
+    changed.update(rate_hz=5.0, frame_id="gyro_test", correction="off", input_timeout_s=3.5, seed=7)
+    changed.update(
+        accel_fit_order=1, output_time="state", publish_true_heading=False, torque_psd=[0.0, 0.0, 1e-9, 0.0]
+    )
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump({"gyrocompass_node": {"ros__parameters": changed}}))
+    node_process = subprocess.Popen(
+        [str(BIN / "gyrocompass_node"), "--ros-args", "--params-file", str(path)],
+        env=env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    node = rclpy.create_node("param_reader", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        client = node.create_client(GetParameters, "/gyrocompass_node/get_parameters")
+        wait_for(executor, lambda: client.service_is_ready() or node_process.poll() is not None, timeout=30.0)
+        assert node_process.poll() is None, node_process.stdout.read().decode()
+        names = [s.name for s in SPECS]
+        future = client.call_async(GetParameters.Request(names=names))
+        wait_for(executor, future.done, timeout=20.0)
+        got = {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values, strict=True)}
+    finally:
+        assert stop(node_process) == 0
+        executor.shutdown()
+        node.destroy_node()
+    for name in names:
+        value = got[name]
+        expected = changed[name]
+        if isinstance(expected, list):
+            assert list(value) == pytest.approx(expected), name
+        else:
+            assert value == expected, name
+
+
+def test_unknown_parameter_in_a_file_is_an_error_naming_it(tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("gyrocompass_node:\n  ros__parameters:\n    rate_hzz: 5.0\n")
+    result = subprocess.run(
+        [str(BIN / "gyrocompass_node"), "--ros-args", "--params-file", str(path)],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "error" in line]
+    assert lines == [
+        "gyrocompass_node: error: rate_hzz is not a parameter of gyrocompass_node (did you mean rate_hz?); "
+        "see gyrocompass_node --help"
+    ]
+
+
+@pytest.mark.parametrize("executable", ["gyrocompass_node", "ship_motion_node"])
+def test_help_prints_every_parameter_and_exits_0(executable):
+    result = subprocess.run(
+        [str(BIN / executable), "--help"], env=env(), capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    if executable == "gyrocompass_node":
+        from gyrocompass_sim.sensor.config import SPECS
+
+        names = [s.name for s in SPECS]
+    else:
+        from gyrocompass_sim.ros.ship_motion_node import SHIP_PARAMETERS
+
+        names = [row[0] for row in SHIP_PARAMETERS]
+    for name in names:
+        assert f"  {name} = " in result.stdout, name
+    assert "[ros-args]" not in result.stdout and "rclpy" not in result.stderr

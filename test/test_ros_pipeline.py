@@ -793,3 +793,28 @@ def test_changing_the_fit_window_while_running_flags_until_it_refills_and_never_
     assert pipe.latest.supported and pipe.latest.variance < 1e-3
     # steady course at rest on the velocity: the steady state is kept through it all
     assert pipe.latest.alpha == pytest.approx(steady_start(MotionInput(LAT, 10.0, 0.0), PARAMS)[0], abs=1e-9)
+
+
+def test_velocity_fit_normal_equations_equal_numpy_lstsq():
+    """The estimator's fit (normal equations, no arrays) against numpy's least squares on the windows
+    it fits: irregular stamps, at least order + 2 samples spanning at least a quarter window."""
+    import collections
+
+    from gyrocompass_sim.sensor.accel import _fit
+
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for order in (1, 2):
+        for _ in range(300):
+            t = np.unique(rng.integers(0, 4 * NS, int(rng.integers(order + 2, 60))))
+            if t.size < order + 2 or t[-1] - t[0] < NS:
+                continue
+            v = rng.normal(size=(t.size, 2)) * 10.0
+            samples = collections.deque(zip(t.tolist(), v[:, 0].tolist(), v[:, 1].tolist(), strict=True))
+            centre, scale = int(rng.integers(0, 4 * NS)), 2.0
+            x = (t - centre) / NS / scale
+            coef, *_ = np.linalg.lstsq(np.vander(x, order + 1, increasing=True), v, rcond=None)
+            expected = np.array([coef[0, 0], coef[0, 1], coef[1, 0] / scale, coef[1, 1] / scale])
+            got = np.array(_fit(samples, 0, len(samples), centre, scale, order))
+            worst = max(worst, float(np.max(np.abs(got - expected) / (1.0 + np.abs(expected)))))
+    assert worst < 1e-10

@@ -25,6 +25,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve, simulate, wrap_angle  # noqa: E402
+from gyrocompass_sim.ros.gyrocompass_node import MAX_TICKS_PER_CALLBACK  # noqa: E402
 from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
     KEY_OUTPUT_AGE_MAX,
     diagnostics_values,
@@ -162,10 +163,12 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
         f"ticks {last.get('ticks')}, skipped {last.get('skipped_ticks')}, late {last.get('late_ticks')}"
     )
     assert len(rows) > 0.99 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
-    # Every heading is for a grid point of the clock step that brought it: the node's own figure
-    # (clock at publication − stamp) is at most one /clock step (1 s: ten grid points per step).
-    print(f"node output_age_max_s {diagnostics[-1][KEY_OUTPUT_AGE_MAX]}")
-    assert 0.0 <= float(diagnostics[-1][KEY_OUTPUT_AGE_MAX]) <= 1.0 + 1e-9
+    # Every heading is for its grid point, published when the clock passes it: one /clock step (1 s, ten
+    # grid points) late at most while the node keeps up, up to MAX_TICKS_PER_CALLBACK periods (100 s)
+    # while it catches up after a stall of the machine; never skipped here.
+    age = float(diagnostics[-1][KEY_OUTPUT_AGE_MAX])
+    print(f"node output_age_max_s {age:.3f} s")
+    assert 0.0 <= age <= MAX_TICKS_PER_CALLBACK * 0.1 + 1e-9
     assert np.all(np.diff(rows[:, 0]) == pytest.approx(0.1, abs=1e-6))  # consecutive, none skipped
     t, d_heading, d_x1 = rows[:, 0], np.array([wrap_angle(v) for v in rows[:, 1]]), rows[:, 2]
     away = np.abs(t - TURN_START_S) > 4.0

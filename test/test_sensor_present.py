@@ -74,6 +74,7 @@ def run(
     noise_mps: float = 0.0,
     output_time: str = "present",
     seed: int = 1,
+    samples_ahead_s: float = 0.0,
 ) -> Run:
     scenario = spec.build()
     latitude = math.radians(latitude_deg)
@@ -90,7 +91,7 @@ def run(
     next_sample = 0
     for k in range(int(DURATION_S * 10) + 1):
         now = k * tick_ns
-        while next_sample <= now:
+        while next_sample <= now + samples_ahead_s * NS:
             ts = next_sample / NS
             track.advance(ts)
             v = scenario.velocity(ts)
@@ -137,6 +138,19 @@ def test_present_heading_matches_truth_noise_free_10hz(case: str, latitude_deg: 
     assert r.flagged == 0
     assert r.t.size > 0.98 * DURATION_S * 10
     assert np.all(r.stamp_minus_clock == 0.0)  # every heading is for, and stamped, its tick
+    assert rms <= RMS_LIMIT_DEG
+    assert peak <= MAX_LIMIT_DEG
+
+
+@pytest.mark.parametrize("case", ["turn_3dps", "speed_change"])
+def test_ticks_catching_up_behind_the_samples_are_for_their_own_time(case: str) -> None:
+    """A sim-time node ticks the grid points of a coarse /clock step after the samples of the whole
+    step are in (samples up to 1 s after the tick): each output is still for its own tick, as
+    accurate as in step with the samples (the fit around the tick knows the motion there)."""
+    r = run(CASES[case], 60.0, samples_ahead_s=1.0)
+    rms, peak, _ = figures(r)
+    print(f"{case}, samples 1 s ahead of the ticks: rms {rms:.4f} deg, max {peak:.4f} deg")
+    assert np.all(r.stamp_minus_clock == 0.0)
     assert rms <= RMS_LIMIT_DEG
     assert peak <= MAX_LIMIT_DEG
 

@@ -93,10 +93,12 @@ def run_record(args: argparse.Namespace) -> int:
     except BagError as error:
         raise ParameterError(str(error)) from None
     if tty:
-        sys.stderr.write(
-            f"\rrecorded {stats.message_count} messages on {len(stats.counts)} topics in "
-            f"{stats.elapsed_s:.1f} s to {args.bag}\x1b[K\n"
-        )
+        sys.stderr.write("\r\x1b[K")  # clear the progress line
+    stopped = f", stopped by {stats.stopped_by}" if stats.stopped_by else ""
+    print(
+        f"recorded {stats.message_count} messages on {len(stats.counts)} topics in {stats.elapsed_s:.1f} s "
+        f"to {args.bag}{stopped}"
+    )
     return 0
 
 
@@ -124,7 +126,12 @@ def run_play(args: argparse.Namespace) -> int:
     except BagError as error:
         raise ParameterError(str(error)) from None
     if tty:
-        sys.stderr.write(f"\rplayed {stats.message_count} messages in {stats.elapsed_s:.1f} s\x1b[K\n")
+        sys.stderr.write("\r\x1b[K")  # clear the progress line
+    stopped = f", stopped by {stats.stopped_by}" if stats.stopped_by else ""
+    print(
+        f"played {stats.message_count} of {stats.total} messages ({stats.bag_time_s:.1f} s of bag time) from "
+        f"{args.bag} in {stats.elapsed_s:.1f} s{stopped}"
+    )
     return 0
 
 

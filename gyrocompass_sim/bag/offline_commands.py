@@ -7,6 +7,7 @@ import sys
 
 from ..core.params import ParameterError, check_range
 from ..progress import Progress
+from ..rosmsg.contract import TOPIC_FIX, TOPIC_ODOM, TOPIC_VEL
 from .bagio import BagError
 
 
@@ -137,7 +138,9 @@ def _add_node_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--start", choices=("steady", "zero"), default=None, help="node parameter start")
     p.add_argument("--seed", type=int, default=None, help="random-torque seed")
     p.add_argument("--torque-psd", type=float, default=None, help="white-noise M_z intensity [N²·m²·s]")
-    p.add_argument("--velocity-source", choices=("vel", "odom"), default=None)
+    p.add_argument(
+        "--velocity-source", choices=("vel", "odom"), default=None, help="node parameter velocity_source"
+    )
     p.add_argument(
         "--start-heading-error-deg", type=float, default=None, help="switch-on misalignment added to α [deg]"
     )
@@ -149,9 +152,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="run the compass model over a bag's ship motion, as fast as possible")
     p.add_argument("bag", help="input bag (rosbag2 folder or .mcap) with NavSatFix + TwistStamped/Odometry")
     p.add_argument("--output", required=True, help="output bag folder (must not exist)")
-    p.add_argument("--fix-topic", default="fix")
-    p.add_argument("--vel-topic", default="vel")
-    p.add_argument("--odom-topic", default="odom")
+    p.add_argument("--fix-topic", default=TOPIC_FIX, help="NavSatFix topic in the bag")
+    p.add_argument("--vel-topic", default=TOPIC_VEL, help="TwistStamped (ENU) topic in the bag")
+    p.add_argument("--odom-topic", default=TOPIC_ODOM, help="Odometry topic (--velocity-source odom)")
     _add_node_options(p)
     p.set_defaults(func=cmd_replay)
 
@@ -162,16 +165,16 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", required=True, help="folder for report.md, summary.json and plots")
     p.add_argument("--compass", default=None, help="override the compass named in the diagnostics")
     p.add_argument("--torque-psd", type=float, default=None, help="M_z intensity of a random-torque set")
-    p.add_argument("--fix-topic", default="fix")
-    p.add_argument("--vel-topic", default="vel")
+    p.add_argument("--fix-topic", default=TOPIC_FIX, help="NavSatFix topic in the bag")
+    p.add_argument("--vel-topic", default=TOPIC_VEL, help="TwistStamped (ENU) topic in the bag")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("generate", help="write a bag of a scenario's inputs and the node's outputs")
     p.add_argument("--output", required=True, help="bag folder (must not exist)")
     p.add_argument("--scenario", default="circulation", choices=("circulation", "steady"), help="ship motion")
-    p.add_argument("--latitude-deg", type=float, default=60.0)
+    p.add_argument("--latitude-deg", type=float, default=60.0, help="latitude of the start [deg]")
     p.add_argument("--speed", type=float, default=15.0, help="[m/s]")
-    p.add_argument("--initial-course-deg", type=float, default=90.0)
+    p.add_argument("--initial-course-deg", type=float, default=90.0, help="initial course [deg]")
     p.add_argument("--turn-rate", type=float, default=0.01745, help="[rad/s]")
     p.add_argument("--duration", type=float, default=1800.0, help="[s]")
     p.add_argument("--input-rate-hz", type=float, default=10.0, help="fix/vel rate [Hz]")

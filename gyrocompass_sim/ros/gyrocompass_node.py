@@ -31,7 +31,9 @@ the bag's message count and unflushed messages.
 
 from __future__ import annotations
 
+import difflib
 import sys
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import rclpy
@@ -81,6 +83,10 @@ MAX_TICKS_PER_CALLBACK = 1000
 node stalled for a wall second at 100x catches up instead of skipping."""
 OUTPUT_DEPTH = MAX_TICKS_PER_CALLBACK + 10
 """Publisher history of the outputs: a whole callback's burst of ticks for a reliable subscriber."""
+ROS_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+"""Parameters rclpy itself declares on every node."""
+DRAIN_EVERY_TICKS = 50
+"""Sim time: while catching up on many grid points, take the delivered inputs every this many ticks."""
 DRAIN_LIMIT = 10_000
 """At most this many messages per input subscription are taken before one tick."""
 BAG_FLUSH_PERIOD_S = 1.0
@@ -114,6 +120,20 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     return desc
 
 
+def check_overrides(overrides: Mapping[str, Any], known: set[str]) -> None:
+    """Refuse parameters given to the node (``-p``, ``--params-file``) that it does not have: rclpy would
+    ignore them silently, and a misspelled ``rate_hzz`` would then run at the default. Raises
+    :class:`ParameterError` naming the key and the nearest valid one."""
+    for name in overrides:
+        if name in known or name in ROS_PARAMETERS or name.startswith("qos_overrides."):
+            continue
+        close = difflib.get_close_matches(name, sorted(known), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise ParameterError(
+            f"{name} is not a parameter of gyrocompass_node{hint}; see gyrocompass_node --help"
+        )
+
+
 class GyrocompassNode(Node):
     """The ROS wrapper of :class:`CompassPipeline`."""
 
@@ -124,6 +144,7 @@ class GyrocompassNode(Node):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         for spec in SPECS:
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        check_overrides(self._parameter_overrides, {spec.name for spec in SPECS})
         config = PipelineConfig.from_mapping(
             {spec.name: self.get_parameter(spec.name).value for spec in SPECS}
         )
@@ -234,13 +255,13 @@ class GyrocompassNode(Node):
             bag = BagWriter(path)
             bag.open()
         except BagError as error:
-            raise ParameterError(f"bag_path = {path!r}: {error}") from None
+            raise ParameterError(str(error)) from None  # it names the path
         self._bag = bag
         try:
             self._add_bag_topics()
         except BagError as error:
             self._close_bag()
-            raise ParameterError(f"bag_path = {path!r}: {error}") from None
+            raise ParameterError(str(error)) from None
         # Wall clock: the flush must happen while sim time stands still (no /clock) too.
         self._bag_timer = self.create_timer(
             BAG_FLUSH_PERIOD_S, self._flush_bag, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -363,7 +384,9 @@ class GyrocompassNode(Node):
             self.get_logger().warning(text, throttle_duration_sec=5.0)
         if ticks:
             self._last_tick_ns = now
-        for tick_ns in ticks:
+        for k, tick_ns in enumerate(ticks):
+            if k and k % DRAIN_EVERY_TICKS == 0:
+                self._drain_inputs()  # a long catch-up must not let the inputs overflow the DDS buffers
             self._output_age_max_ns = max(self._output_age_max_ns, now - tick_ns)
             self._run_tick(tick_ns)
 

@@ -48,8 +48,6 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..core.params import ParameterError, check_range
 
 NS = 1_000_000_000
@@ -124,6 +122,15 @@ class AccelerationEstimator:
         first = bisect.bisect_right(self._samples, int(stamp_ns), key=_stamp)
         return [self._samples[i] for i in range(first, len(self._samples))]
 
+    def samples_around(
+        self, stamp_ns: int
+    ) -> tuple[tuple[int, float, float], tuple[int, float, float]] | None:
+        """The raw samples at or just before and just after ``stamp_ns`` (None outside the samples)."""
+        i = bisect.bisect_right(self._samples, int(stamp_ns), key=_stamp)
+        if i == 0 or i >= len(self._samples):
+            return None
+        return self._samples[i - 1], self._samples[i]
+
     def add(self, stamp_ns: int, v_east: float, v_north: float) -> str:
         """Add one sample; returns ``ok``, ``duplicate``, ``out_of_order``, ``reset`` or ``rejected``."""
         if not (math.isfinite(v_east) and math.isfinite(v_north)):
@@ -175,20 +182,15 @@ class AccelerationEstimator:
         low, high = (centre - half, centre + half) if centred else (newest - 2 * half, newest)
         first = bisect.bisect_left(self._samples, low, key=_stamp)
         last = bisect.bisect_right(self._samples, high, key=_stamp)
-        data = np.array([self._samples[i] for i in range(first, last)], dtype=float)
-        n = len(data)
-        span = (data[-1, 0] - data[0, 0]) / NS if n else 0.0
+        n = last - first
+        span = (self._samples[last - 1][0] - self._samples[first][0]) / NS if n else 0.0
         if n < self.order + 2 or span < 0.25 * self.window_s:
             i = bisect.bisect_left(self._samples, stamp_ns, key=_stamp)
             candidates = [self._samples[j] for j in (i - 1, i) if 0 <= j < len(self._samples)]
             nearest = min(candidates, key=lambda s: abs(s[0] - stamp_ns))
             return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
         scale = self.window_s / 2
-        x = (data[:, 0] - centre) / NS / scale  # in [-1, 1] (centred) or [-2, 0]
-        design = np.vander(x, self.order + 1, increasing=True)  # columns 1, x, (x²)
-        coef, *_ = np.linalg.lstsq(design, data[:, 1:3], rcond=None)
-        ve, vn = float(coef[0, 0]), float(coef[0, 1])  # value at x = 0
-        ae, an = float(coef[1, 0]) / scale, float(coef[1, 1]) / scale  # derivative at x = 0
+        ve, vn, ae, an = _fit(self._samples, first, last, centre, scale, self.order)
         if not centred:
             ahead = (stamp_ns - newest) / NS
             ve, vn = ve + ae * ahead, vn + an * ahead
@@ -197,3 +199,46 @@ class AccelerationEstimator:
 
 def _stamp(sample: tuple[int, float, float]) -> int:
     return sample[0]
+
+
+def _fit(
+    samples: deque[tuple[int, float, float]], first: int, last: int, centre: int, scale: float, order: int
+) -> tuple[float, float, float, float]:
+    """Least-squares polynomial (order 1 or 2) through samples[first:last] in x = (t − centre)/scale:
+    the value and the derivative [per s] at x = 0 of v_E and v_N, from the normal equations (x lies in
+    [−2, 1], so they are well conditioned; no array is built: a few hundred flops per fit)."""
+    s0 = s1 = s2 = s3 = s4 = 0.0
+    e0 = e1 = e2 = n0 = n1 = n2 = 0.0
+    k = 1.0 / (NS * scale)
+    for i in range(first, last):
+        t, ve, vn = samples[i]
+        x = (t - centre) * k
+        x2 = x * x
+        s0 += 1.0
+        s1 += x
+        s2 += x2
+        s3 += x2 * x
+        s4 += x2 * x2
+        e0 += ve
+        e1 += x * ve
+        e2 += x2 * ve
+        n0 += vn
+        n1 += x * vn
+        n2 += x2 * vn
+    if order == 1:
+        det = s0 * s2 - s1 * s1
+        value_e, slope_e = (s2 * e0 - s1 * e1) / det, (s0 * e1 - s1 * e0) / det
+        value_n, slope_n = (s2 * n0 - s1 * n1) / det, (s0 * n1 - s1 * n0) / det
+        return value_e, value_n, slope_e / scale, slope_n / scale
+    # 3x3 normal matrix [[s0 s1 s2] [s1 s2 s3] [s2 s3 s4]]: the first two entries of its inverse times b
+    c00 = s2 * s4 - s3 * s3
+    c01 = s2 * s3 - s1 * s4
+    c02 = s1 * s3 - s2 * s2
+    c11 = s0 * s4 - s2 * s2
+    c12 = s1 * s2 - s0 * s3
+    det = s0 * c00 + s1 * c01 + s2 * c02
+    value_e = (c00 * e0 + c01 * e1 + c02 * e2) / det
+    slope_e = (c01 * e0 + c11 * e1 + c12 * e2) / det
+    value_n = (c00 * n0 + c01 * n1 + c02 * n2) / det
+    slope_n = (c01 * n0 + c11 * n1 + c12 * n2) / det
+    return value_e, value_n, slope_e / scale, slope_n / scale

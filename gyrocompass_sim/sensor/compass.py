@@ -800,30 +800,49 @@ class CompassSensor:
         )
 
     def _present_motion(self, motion: MotionInput, now: int, fresh: bool) -> tuple[MotionInput, int | None]:
-        """The ship's motion at clock time ``now`` from the newest inputs, and the clock time of the
-        newest velocity sample (None when the motion is held).
+        """The ship's motion at clock time ``now`` from the inputs, and the clock time of the newest
+        velocity sample at or before ``now`` (None when the motion is held).
 
-        Velocity: the newest sample carried forward by the acceleration of the fit over the last window
-        (evaluated at its end), over at most ``input_timeout_s``; latitude: the newest fix carried by
-        φ' = v_N/R. Stale inputs (or no fit yet): the state-time motion, held.
+        Velocity: beyond the newest sample, that sample carried forward by the acceleration of the fit
+        over the last window (evaluated at its end), over at most ``input_timeout_s``; with samples
+        after ``now`` already in (a tick catching up behind the clock), the raw samples on either side
+        interpolated (the acceleration from the centred fit).
+        Latitude: the newest fix at or before ``now`` carried by φ' = v_N/R. Stale inputs (or no fit
+        yet): the state-time motion, held.
         """
         newest = self.estimator.newest_ns
         if not fresh or newest is None or self._held is None or self._fix is None:
             return motion, None
-        end = self.estimator.estimate_at(newest)
-        if end is None or not end.ready:
-            return motion, None
-        newest_clock = newest + self._offset(self._vel_base)
+        offset = self._offset(self._vel_base)
+        target = now - offset
         timeout = self.config.input_timeout_s
-        age = min((now - newest_clock) / NS, timeout)
-        _, v_east, v_north = self._held
-        v_east += end.a_east * age
-        v_north += end.a_north * age
-        fix = self._fix
+        if target < newest:  # later samples are in (a tick catching up): interpolate the raw samples
+            est = self.estimator.estimate_at(target)
+            if est is None or not est.ready:
+                return motion, None
+            a_east, a_north = est.a_east, est.a_north
+            around = self.estimator.samples_around(target)
+            if around is None:
+                return motion, None
+            (t0, ve0, vn0), (t1, ve1, vn1) = around
+            f = (target - t0) / (t1 - t0) if t1 > t0 else 1.0
+            v_east, v_north = ve0 + f * (ve1 - ve0), vn0 + f * (vn1 - vn0)
+            newest_clock = t0 + offset
+        else:
+            end = self.estimator.estimate_at(newest)
+            if end is None or not end.ready:
+                return motion, None
+            newest_clock = newest + offset
+            age = min((now - newest_clock) / NS, timeout)
+            _, v_east, v_north = self._held
+            a_east, a_north = end.a_east, end.a_north
+            v_east += a_east * age
+            v_north += a_north * age
+        fix = self._fix_for(now - self.delay_ns)
         tau_fix = min((now - self._offset(self._fix_base) - fix.stamp_ns) / NS, timeout)
         limit = self.params.latitude_limit - 1e-9
         latitude = min(max(fix.latitude + v_north * tau_fix / self.params.earth.radius, -limit), limit)
-        return MotionInput(latitude, v_east, v_north, end.a_east, end.a_north), newest_clock
+        return MotionInput(latitude, v_east, v_north, a_east, a_north), newest_clock
 
     def _predict(
         self, state: tuple[float, float, float, float], motion: MotionInput, t: int, now: int, fresh: bool
@@ -845,6 +864,8 @@ class CompassSensor:
             min_gap = int(PREDICT_PIECE_S * NS)
             for stamp, v_east, v_north in self.estimator.samples_after(t - offset):
                 clock = stamp + offset
+                if clock > newest_clock:
+                    break  # samples after the present (a tick catching up): the present node stands for them
                 if clock - nodes[-1][0] >= min_gap and now - clock >= min_gap // 2:
                     nodes.append((clock, v_east, v_north))
         nodes.append((now, present.v_east, present.v_north))
