@@ -10,18 +10,30 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .damping import (
+    DampingConstants,
+    Valve,
+    ValveController,
+    damped_rates_from_frame,
+    damped_steady_state,
+    oil_at_rest,
+    rk4_step6,
+    valve_open_at,
+    valve_schedule,
+)
 from .dynamics import ModelConstants, Trig, frame_and_acceleration, frame_of, rates_from_frame
-from .equilibrium import equilibrium, steady_start, wrap_angle, zero_start
+from .equilibrium import equilibrium, steady_start, velocity_deviation, wrap_angle, zero_start
 from .linear import reference_motion, variational_rates
 from .motion import MotionInput, Scenario
 from .params import CompassParameters, ParameterError, check_range
 
-State = tuple[float, float, float, float]
+State = tuple[float, ...]
+"""(α, β, γ, δ) [rad], or (α, β, γ, δ, b_ns, b_ew) with damping."""
 MOMENT_AXES = ("M_zeta", "M_xstar", "M_z", "M_y1")
 
 
@@ -40,6 +52,11 @@ class RealTimeStepper:
 
     One :meth:`step` call splits dt into ceil(dt / max_step) equal RK4 substeps. With non-zero
     ``torque_psd`` a random moment is drawn for each substep from ``rng``.
+
+    With a damped compass the state has six entries (α, β, γ, δ, b_ns, b_ew); a 4-entry ``state`` is
+    extended with the oil at rest (D.2). The ``valve`` is evaluated at the start of each call from the
+    stepper's clock :attr:`time` (the sum of the dt so far) and the call's motion, and held over the call;
+    :attr:`valve_open` is its state (always True for an undamped compass).
     """
 
     def __init__(
@@ -50,13 +67,24 @@ class RealTimeStepper:
         max_step: float = 1.0,
         torque_psd: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
         rng: np.random.Generator | None = None,
+        valve: Valve | None = None,
+        motion: MotionInput | None = None,
     ) -> None:
         self.params = params
         self.constants = ModelConstants.from_parameters(params)
         self.max_step = check_range("max_step_s", max_step, 0.0, 60.0, low_open=True, unit=" s")
         self.torque_psd = check_torque_psd(torque_psd)
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.state: State = tuple(float(v) for v in state)  # type: ignore[assignment]
+        self.damping = None if params.damping is None else DampingConstants.from_parameters(params)
+        self.valve = ValveController(valve or Valve())
+        self.valve_open = True
+        self.time = 0.0
+        values = tuple(float(v) for v in state)
+        if self.damping is not None and len(values) == 4:
+            values = oil_at_rest(values, motion or MotionInput(0.0), params)
+        if len(values) != params.state_size:
+            raise ParameterError(f"state has {len(values)} entries; this compass needs {params.state_size}")
+        self.state: State = values
 
     def step(self, dt: float, motion: MotionInput) -> State:
         """Advance by dt [s] (≥ 0) under ``motion``; returns and stores the new state."""
@@ -71,6 +99,11 @@ class RealTimeStepper:
         substeps = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / substeps
         noisy = any(self.torque_psd)
+        if self.damping is not None:
+            self.valve_open = self.valve.update(self.time, motion)
+            self.state = self._step_damped(substeps, h, frame, noisy)
+            self.time += dt
+            return self.state
         a, b, g, d = self.state
         for _ in range(substeps):
             moments = self._draw(h) if noisy else (0.0, 0.0, 0.0, 0.0)
@@ -78,7 +111,21 @@ class RealTimeStepper:
         if not all(math.isfinite(v) for v in (a, b, g, d)):
             raise FloatingPointError("the compass state became non-finite")
         self.state = (a, b, g, d)
+        self.time += dt
         return self.state
+
+    def _step_damped(
+        self, substeps: int, h: float, frame: tuple[float, float, float, float, float, float], noisy: bool
+    ) -> State:
+        """The damped substeps (D.1)–(D.4) with the valve held over the call."""
+        y: tuple[float, ...] = self.state
+        valve = 1.0 if self.valve_open else 0.0
+        for _ in range(substeps):
+            moments = self._draw(h) if noisy else (0.0, 0.0, 0.0, 0.0)
+            y = rk4_step6(y, h, frame, self.constants, self.damping, valve, moments)
+        if not all(math.isfinite(v) for v in y):
+            raise FloatingPointError("the compass state became non-finite")
+        return y
 
     def _draw(self, h: float) -> tuple[float, float, float, float]:
         normals = self.rng.standard_normal(4)
@@ -124,7 +171,8 @@ class SimulationResult:
     """An offline run sampled at output times; arrays of equal length, SI and radians.
 
     Columns: t, latitude, v_east, v_north, course, alpha, beta, gamma, delta, alpha_star,
-    delta_star, x (shape (4, n): x1..x4 of (4.1)).
+    delta_star, x (shape (4, n): x1..x4 of (4.1)); with damping also b_ns, b_ew [rad] (D.2) and
+    valve_open (bool, the valve over the interval starting at t), else None.
     """
 
     t: np.ndarray
@@ -139,6 +187,9 @@ class SimulationResult:
     alpha_star: np.ndarray
     delta_star: np.ndarray
     x: np.ndarray
+    b_ns: np.ndarray | None = None
+    b_ew: np.ndarray | None = None
+    valve_open: np.ndarray | None = None
 
     @property
     def heading_indicated(self) -> np.ndarray:
@@ -172,8 +223,15 @@ def simulate(
     max_step: float = 1.0,
     rtol: float = 1e-10,
     atol: float = 1e-13,
+    valve: Valve | None = None,
+    initial_heading_error: float = 0.0,
 ) -> SimulationResult:
     """Run the compass over a scenario from t = 0 to ``duration`` [s], sampled every ``output_interval``.
+
+    A damped compass (``params.damping``) integrates six states; its ``valve`` (default open) follows
+    :func:`valve_schedule` of the scenario, whose switch times become integration breakpoints. The start
+    has the oil at rest (b = θ of the start state, (D.2)); ``start = steady`` with damping is the damped
+    settled state (D.6). ``initial_heading_error`` [rad] is added to α of the start (a switch-on error).
 
     ``model``: ``nonlinear`` (1.25) or ``linear`` (4.3) (x about the reference motion). ``start``:
     ``zero`` (the paper's x(0) = 0) or ``steady`` (§6). Latitude follows φ' = v_N/R unless
@@ -203,7 +261,14 @@ def simulate(
 
     motion0 = motion_at(0.0, latitude)
     eq0 = equilibrium(motion0, params)
+    if params.damping is not None:
+        return _simulate_damped(
+            params, scenario, latitude, duration, t_out, start, model, fixed_latitude, psd, seed, method,
+            max_step, rtol, atol, valve or Valve(), initial_heading_error,
+        )  # fmt: skip
     start_state = zero_start(motion0, params) if start == "zero" else steady_start(motion0, params)
+    if initial_heading_error:
+        start_state = (start_state[0] + initial_heading_error, *start_state[1:])
 
     if model == "nonlinear":
         y0 = [*start_state, latitude]
@@ -250,8 +315,12 @@ def _rk4_over_grid(
     max_step: float,
     psd: tuple[float, float, float, float],
     rng: np.random.Generator,
+    on_interval: Callable[[float, float], None] | None = None,
 ) -> np.ndarray:
-    """Fixed-step RK4 through every output time and breakpoint, substeps ≤ max_step."""
+    """Fixed-step RK4 through every output time and breakpoint, substeps ≤ max_step.
+
+    ``on_interval(t0, t1)`` is called before each grid interval (the damped path sets its valve there).
+    """
     grid = sorted(set(t_out.tolist()) | set(breakpoints))
     out_index = {t: i for i, t in enumerate(t_out.tolist())}
     states = np.empty((len(t_out), len(y0)))
@@ -261,6 +330,8 @@ def _rk4_over_grid(
     zero = (0.0, 0.0, 0.0, 0.0)
     n = len(y)
     for t0, t1 in zip(grid[:-1], grid[1:], strict=True):
+        if on_interval is not None:
+            on_interval(t0, t1)
         substeps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
         h = (t1 - t0) / substeps
         for k in range(substeps):
@@ -290,6 +361,7 @@ def _adaptive_over_grid(
     rtol: float,
     atol: float,
     max_step: float,
+    on_interval: Callable[[float, float], None] | None = None,
 ) -> np.ndarray:
     """DOP853 (scipy ``solve_ivp``) restarted at each breakpoint; dense output at the output times."""
     zero = (0.0, 0.0, 0.0, 0.0)
@@ -298,6 +370,8 @@ def _adaptive_over_grid(
     states[0] = y0
     y = np.asarray(y0, dtype=float)
     for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
+        if on_interval is not None:
+            on_interval(t0, t1)
         mask = (t_out > t0) & (t_out <= t1)
         t_eval = np.append(t_out[mask], t1) if not mask.any() or t_out[mask][-1] != t1 else t_out[mask]
         sol = solve_ivp(
@@ -357,13 +431,131 @@ def _result(
     )
 
 
+def _simulate_damped(
+    params: CompassParameters,
+    scenario: Scenario,
+    latitude: float,
+    duration: float,
+    t_out: np.ndarray,
+    start: str,
+    model: str,
+    fixed_latitude: bool,
+    psd: tuple[float, float, float, float],
+    seed: int,
+    method: str,
+    max_step: float,
+    rtol: float,
+    atol: float,
+    valve: Valve,
+    initial_heading_error: float,
+) -> SimulationResult:
+    """:func:`simulate` for a damped compass: six states (+ φ), the valve schedule as breakpoints."""
+    constants = ModelConstants.from_parameters(params)
+    dc = DampingConstants.from_parameters(params)
+    r, u = params.earth.radius, constants.rotation_rate
+    v0 = scenario.velocity(0.0)
+    motion0 = MotionInput(latitude, v0.v_east, v0.v_north, v0.a_east, v0.a_north)
+    if start == "zero":
+        four = zero_start(motion0, params)
+        start_state = oil_at_rest((four[0] + initial_heading_error, *four[1:]), motion0, params)
+    else:
+        settled = damped_steady_state(motion0, params)
+        start_state = (settled[0] + initial_heading_error, *settled[1:])
+    schedule = valve_schedule(valve, scenario, duration, resolution=min(1.0, max_step))
+    current = [1.0]
+
+    def on_interval(t0: float, t1: float) -> None:
+        current[0] = 1.0 if valve_open_at(schedule, 0.5 * (t0 + t1)) else 0.0
+
+    if model == "nonlinear":
+        y0 = [*start_state, latitude]
+
+        def rhs(t: float, y: Sequence[float], moments: tuple[float, float, float, float]) -> list[float]:
+            v = scenario.velocity(t)
+            phi = latitude if fixed_latitude else y[6]
+            frame = frame_and_acceleration(phi, v.v_east, v.v_north, v.a_east, v.a_north, 0.0, 0.0, r, u)
+            out = damped_rates_from_frame(*y[:6], frame, constants, dc, current[0], moments)
+            return [*out, 0.0 if fixed_latitude else v.v_north / r]
+    else:
+        eq0 = equilibrium(motion0, params)
+        y0 = [
+            wrap_angle(start_state[0] - eq0.alpha_star),
+            start_state[1],
+            start_state[2],
+            start_state[3] - eq0.delta_star,
+            start_state[4],
+            start_state[5],
+            latitude,
+        ]
+
+        def rhs(t: float, y: Sequence[float], moments: tuple[float, float, float, float]) -> list[float]:
+            phi = latitude if fixed_latitude else y[6]
+            v = scenario.velocity(t)
+            motion = MotionInput(phi, v.v_east, v.v_north, v.a_east, v.a_north)
+            d_x, d_b = _damped_variational(y[:6], motion, params, constants, dc, current[0], moments)
+            return [*d_x, *d_b, 0.0 if fixed_latitude else motion.v_north / r]
+
+    edges = sorted({*scenario.breakpoints(duration), *(e for iv in schedule for e in iv if 0 < e < duration)})
+    if method == "rk4":
+        rng = np.random.default_rng(seed)
+        states = _rk4_over_grid(rhs, y0, t_out, edges, max_step, psd, rng, on_interval)
+    else:
+        states = _adaptive_over_grid(rhs, y0, t_out, edges, rtol, atol, math.inf, on_interval)
+    four = np.column_stack([states[:, :4], states[:, 6]])
+    result = _result(params, scenario, t_out, four, model)
+    open_out = np.array([valve_open_at(schedule, float(t)) for t in t_out])
+    return replace(result, b_ns=states[:, 4].copy(), b_ew=states[:, 5].copy(), valve_open=open_out)
+
+
+def _damped_variational(
+    y: Sequence[float],
+    motion: MotionInput,
+    params: CompassParameters,
+    constants: ModelConstants,
+    dc: DampingConstants,
+    valve: float,
+    moments: tuple[float, float, float, float],
+) -> tuple[tuple[float, float, float, float], tuple[float, float]]:
+    """Rates of the linear damped model: (4.3) with (D.5) generalised to a moving base.
+
+    The drivers (D.1) are linearised about the reference motion (α*, 0, 0, δ*):
+    θ_ns ≈ [W2 cos α* − W1 sin α* − (W1 cos α* + W2 sin α*) x1 + (g + W3) x2]/G and
+    θ_ew ≈ [−W1 cos α* − W2 sin α* + (W1 sin α* − W2 cos α*) x1 + (g + W3) x3]/G (W = 0 for the
+    geometric driver); the moments (D.3) to first order: M_x* = −P_ns b_ns, M_z = P_ew b_ew,
+    M_ζ = −k_t lP θ_ns (D.4). On a fixed foundation this is (D.5).
+    """
+    x1, x2, x3, x4, b_ns, b_ew = y
+    if dc.apparent:
+        _, _, _, w1, w2, w3 = frame_of(motion, constants)
+    else:
+        w1 = w2 = w3 = 0.0
+    a_star = velocity_deviation(motion, params)
+    sa, ca = math.sin(a_star), math.cos(a_star)
+    up = dc.gravity + w3
+    big_g = math.sqrt(w1 * w1 + w2 * w2 + up * up)
+    theta_ns = (w2 * ca - w1 * sa - (w1 * ca + w2 * sa) * x1 + up * x2) / big_g
+    theta_ew = (-w1 * ca - w2 * sa + (w1 * sa - w2 * ca) * x1 + up * x3) / big_g
+    total = (
+        moments[0] - dc.p_tilt * theta_ns,
+        moments[1] - dc.p_ns * b_ns,
+        moments[2] + dc.p_ew * b_ew,
+        moments[3],
+    )
+    d_x = variational_rates((x1, x2, x3, x4), reference_motion(motion, params), params, total)
+    flow = valve * dc.inv_tau
+    return d_x, (flow * (theta_ns - b_ns), flow * (theta_ew - b_ew))  # (D.2), (D.5)
+
+
 @dataclass(frozen=True)
 class MonteCarloResult:
-    """Sample variances of x1..x4 over the runs at the output times (shape (4, n)) [rad²]."""
+    """Sample variances of x1..x4 over the runs at the output times (shape (4, n)) [rad²]; with damping
+    also of b_ns, b_ew (``oil_variance``, shape (2, n)) and the valve state (``valve_open``, shape (n,))."""
 
     t: np.ndarray
     variance: np.ndarray
     runs: int
+    oil_variance: np.ndarray | None = None
+    valve_open: np.ndarray | None = None
 
 
 def monte_carlo(
@@ -378,11 +570,17 @@ def monte_carlo(
     step: float = 1.0,
     motion: MotionInput | None = None,
     progress: Callable[[float], None] | None = None,
+    valve: Valve | None = None,
 ) -> MonteCarloResult:
     """Vectorised RK4 of N = ``runs`` trajectories of (1.25) in one array, ship at rest by default.
 
     All runs start at the zero start (§6); each step draws independent moments per run. The sample
     variance (ddof = 1) of x1..x4 is returned at the output times. ``progress`` gets the done fraction.
+
+    A damped compass integrates six states per run, starting at the damped settled state (D.6) (so the
+    variance is the noise response alone); the moments are the generalised moments of (1.25) fed in as
+    they are (M_z alone, as in (6.1)–(6.9), DAMPING.md (D.9)). The ``valve`` (open by default; ``auto``
+    stays open on a constant course) is held for the run.
     """
     runs = int(check_range("runs", runs, 2, 10_000_000))
     check_range("duration", duration, 0.0, None, low_open=True, unit=" s")
@@ -403,7 +601,14 @@ def monte_carlo(
         constants.rotation_rate,
     )
     eq = equilibrium(motion, params)
-    start = zero_start(motion, params)
+    damped = params.damping is not None
+    if damped:
+        dc = DampingConstants.from_parameters(params)
+        start: tuple[float, ...] = damped_steady_state(motion, params)
+        controller = ValveController(valve or Valve())
+        valve_value = 1.0 if controller.update(0.0, motion) else 0.0
+    else:
+        start = zero_start(motion, params)
     rng = np.random.default_rng(seed)
     state = [np.full(runs, v, dtype=float) for v in start]
     n_out = int(math.floor(duration / output_interval + 1e-9)) + 1
@@ -411,6 +616,7 @@ def monte_carlo(
     steps_per_output = max(1, round(output_interval / step))
     h = output_interval / steps_per_output
     variance = np.zeros((4, n_out))
+    oil_variance = np.zeros((2, n_out)) if damped else None
     active = [i for i, s in enumerate(psd) if s > 0]
     zeros = np.zeros(runs)
     for k in range(1, n_out):
@@ -419,11 +625,20 @@ def monte_carlo(
             for axis in active:
                 moments[axis] = math.sqrt(psd[axis] / h) * rng.standard_normal(runs)
             m = tuple(moments)
-            state = list(rk4_step(*state, h, frame, constants, m, np.sin, np.cos))
+            if damped:
+                trig = (np.sin, np.cos, np.arcsin, np.sqrt)
+                state = list(rk4_step6(state, h, frame, constants, dc, valve_value, m, *trig))
+            else:
+                state = list(rk4_step(*state, h, frame, constants, m, np.sin, np.cos))
         x1 = np.remainder(state[0] - eq.alpha_star + np.pi, 2 * np.pi) - np.pi
         devs = (x1, state[1], state[2], state[3] - eq.delta_star)
         for j in range(4):
             variance[j, k] = np.var(devs[j], ddof=1)
+        if oil_variance is not None:
+            oil_variance[0, k] = np.var(state[4], ddof=1)
+            oil_variance[1, k] = np.var(state[5], ddof=1)
         if progress is not None:
             progress(k / (n_out - 1))
-    return MonteCarloResult(t_out, variance, runs)
+    if not damped:
+        return MonteCarloResult(t_out, variance, runs)
+    return MonteCarloResult(t_out, variance, runs, oil_variance, np.full(n_out, valve_value > 0))

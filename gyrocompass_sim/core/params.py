@@ -69,6 +69,61 @@ class EarthConstants:
         return math.sqrt(self.gravity / self.radius)
 
 
+DAMPING_DRIVERS = ("apparent", "geometric")
+DEFAULT_DAMPING_K = 0.70
+"""k_ns = k_ew of DAMPING.md D1: the oil moment P = k·lP per radian of flowed tilt."""
+DEFAULT_DAMPING_TAU = math.sqrt(6_371_000.0 / 9.81)
+"""τ = √(R/g) ≈ 806 s of the default Earth (ντ = 1 at the Schuler frequency), DAMPING.md D1 [s]."""
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Damping of the gyrosphere (DAMPING.md): an oil vessel (damping in azimuth, (D.1)–(D.3)) and/or
+    damping in tilt (D.4). The defaults are DAMPING.md's oil vessel; ``CompassParameters.damping = None``
+    is the paper's undamped compass.
+
+    Attributes:
+        k_ns: N–S chamber pair, P_ns = k_ns·lP [N·m/rad] (D.3); in [0, 1) (k = 1 cancels the pendulosity).
+        k_ew: E–W chamber pair, P_ew = k_ew·lP (D.3); in [0, 1).
+        tau: time constant of the oil flow τ [s] (D.2), > 0.
+        k_t: damping in tilt, M_ζ += −k_t·lP·θ_ns (D.4) [dimensionless], in [0, 1).
+        driver: ``apparent`` (the oil sees gravity minus the suspension point's acceleration (D.1)) or
+            ``geometric`` (an idealised oil that ignores the acceleration: W = 0 in (D.1)).
+    """
+
+    k_ns: float = DEFAULT_DAMPING_K
+    k_ew: float = DEFAULT_DAMPING_K
+    tau: float = DEFAULT_DAMPING_TAU
+    k_t: float = 0.0
+    driver: str = "apparent"
+
+    def __post_init__(self) -> None:
+        check_range("damping.k_ns", self.k_ns, 0.0, 1.0, high_open=True)
+        check_range("damping.k_ew", self.k_ew, 0.0, 1.0, high_open=True)
+        check_range("damping.tau", self.tau, 0.0, None, low_open=True, unit=" s")
+        check_range("damping.k_t", self.k_t, 0.0, 1.0, high_open=True)
+        if self.driver not in DAMPING_DRIVERS:
+            raise ParameterError(
+                f"damping.driver = {self.driver!r} is not one of {', '.join(DAMPING_DRIVERS)}"
+            )
+
+    @property
+    def kind(self) -> str:
+        """``oil`` if an oil vessel is present, ``tilt`` for damping in tilt only, ``none`` if all k are 0."""
+        if self.k_ns > 0 or self.k_ew > 0:
+            return "oil"
+        return "tilt" if self.k_t > 0 else "none"
+
+
+def tilt_damping_coefficient(
+    damping_ratio: float, latitude: float, earth: EarthConstants | None = None
+) -> float:
+    """k_t = 2ζ U cos φ / ν giving the Schuler mode a damping ratio ζ at latitude φ [rad] (D.4)."""
+    earth = earth or EarthConstants()
+    zeta = check_range("tilt_damping_ratio", damping_ratio, 0.0, 1.0, high_open=True)
+    return 2.0 * zeta * earth.rotation_rate * math.cos(latitude) / earth.schuler_frequency
+
+
 @dataclass(frozen=True)
 class CompassParameters:
     """A two-rotor gyrocompass (PHYSICS.md §2). All SI.
@@ -81,6 +136,8 @@ class CompassParameters:
         earth: Earth constants.
         latitude_limit: inputs with |latitude| at or beyond this are rejected [rad].
         name: a label (preset name).
+        damping: the oil vessel / tilt damping (DAMPING.md), or None for the paper's undamped compass.
+            With damping the state is (α, β, γ, δ, b_ns, b_ew); without it (α, β, γ, δ).
     """
 
     angular_momentum: float
@@ -90,8 +147,11 @@ class CompassParameters:
     earth: EarthConstants = field(default_factory=EarthConstants)
     latitude_limit: float = math.radians(85.0)
     name: str = "custom"
+    damping: Damping | None = None
 
     def __post_init__(self) -> None:
+        if self.damping is not None and not isinstance(self.damping, Damping):
+            raise ParameterError(f"damping = {self.damping!r} is not a Damping or None")
         check_range("angular_momentum (2B)", self.angular_momentum, 0.0, None, low_open=True, unit=" N*m*s")
         check_range("spring_constant (kappa)", self.spring_constant, 0.0, None, low_open=True, unit=" N*m")
         check_range("pendulous_moment (lP)", self.pendulous_moment, 0.0, None, low_open=True, unit=" N*m")
@@ -112,6 +172,15 @@ class CompassParameters:
     def with_epsilon(self, epsilon: float) -> CompassParameters:
         """A copy with another design angle ε [rad]."""
         return replace(self, epsilon=epsilon)
+
+    def with_damping(self, damping: Damping | None) -> CompassParameters:
+        """A copy with another damping (None: undamped)."""
+        return replace(self, damping=damping)
+
+    @property
+    def state_size(self) -> int:
+        """4 (α, β, γ, δ) undamped, 6 (α, β, γ, δ, b_ns, b_ew) with damping."""
+        return 4 if self.damping is None else 6
 
     def check_latitude(self, latitude: float, name: str = "latitude") -> float:
         """Raise :class:`ParameterError` unless |latitude| < latitude_limit (radians in, radians out)."""
@@ -246,7 +315,10 @@ def from_mapping(values: dict[str, Any], design_latitude: float = math.radians(6
 
     Keys: ``preset`` (start from a preset), ``angular_momentum``, ``spring_constant``, ``pendulous_moment``,
     ``epsilon_deg`` (omitted: from (5.4) at ``design_latitude_deg`` or ``design_latitude``),
-    ``design_latitude_deg``, ``earth_radius``, ``earth_rotation_rate``, ``gravity``, ``latitude_limit_deg``.
+    ``design_latitude_deg``, ``earth_radius``, ``earth_rotation_rate``, ``gravity``, ``latitude_limit_deg``;
+    damping (DAMPING.md): ``damping`` (``none`` | ``oil`` | ``tilt``, default ``none``), ``damping_k``
+    (k_ns = k_ew), ``damping_k_ew`` (override), ``damping_tau_s`` (default √(R/g)), ``damping_driver``,
+    ``tilt_damping_ratio`` (ζ, for ``tilt``: k_t from (D.4) at the design latitude).
     """
     earth = EarthConstants(
         radius=values.get("earth_radius", EarthConstants.radius),
@@ -270,7 +342,62 @@ def from_mapping(values: dict[str, Any], design_latitude: float = math.radians(6
         changes["epsilon"] = design_epsilon(
             design_latitude, merged.angular_momentum, merged.spring_constant, merged.pendulous_moment, earth
         )
+    changes["damping"] = damping_from_mapping(values, design_latitude, earth)
     return replace(base, **changes, name=str(values.get("name", base.name)))
+
+
+DAMPING_KINDS = ("none", "oil", "tilt")
+DEFAULT_TILT_DAMPING_RATIO = 0.33
+"""ζ of the Schuler mode for ``damping: tilt``: about 3:1 per swing (DAMPING.md D4)."""
+
+
+def make_damping(
+    kind: str,
+    *,
+    k: float | None = None,
+    k_ew: float | None = None,
+    tau: float | None = None,
+    driver: str = "apparent",
+    tilt_damping_ratio: float | None = None,
+    latitude: float = math.radians(60.0),
+    earth: EarthConstants | None = None,
+) -> Damping | None:
+    """Damping by name: ``none`` → None, ``oil`` → the oil vessel with k_ns = ``k`` (default 0.70),
+    k_ew = ``k_ew`` (default ``k``), τ = ``tau`` [s] (default √(R/g)); ``tilt`` → k_t = 2ζU cos φ/ν (D.4)
+    at ``latitude`` [rad] with ζ = ``tilt_damping_ratio`` (default 0.33), no oil."""
+    earth = earth or EarthConstants()
+    if kind not in DAMPING_KINDS:
+        raise ParameterError(f"damping = {kind!r} is not one of {', '.join(DAMPING_KINDS)}")
+    tau_s = math.sqrt(earth.radius / earth.gravity) if tau is None else tau
+    if kind == "none":
+        return None
+    if kind == "oil":
+        k_ns = DEFAULT_DAMPING_K if k is None else k
+        return Damping(k_ns=k_ns, k_ew=k_ns if k_ew is None else k_ew, tau=tau_s, driver=driver)
+    zeta = DEFAULT_TILT_DAMPING_RATIO if tilt_damping_ratio is None else tilt_damping_ratio
+    return Damping(
+        k_ns=0.0, k_ew=0.0, tau=tau_s, k_t=tilt_damping_coefficient(zeta, latitude, earth), driver=driver
+    )
+
+
+def damping_from_mapping(
+    values: dict[str, Any], design_latitude: float, earth: EarthConstants | None = None
+) -> Damping | None:
+    """The damping of a compass mapping (keys of :func:`from_mapping`); None without a ``damping`` key."""
+    kind = values.get("damping") or "none"
+    optional = {
+        "k": values.get("damping_k"),
+        "k_ew": values.get("damping_k_ew"),
+        "tau": values.get("damping_tau_s"),
+        "tilt_damping_ratio": values.get("tilt_damping_ratio"),
+    }
+    return make_damping(
+        str(kind),
+        **{key: float(v) for key, v in optional.items() if v is not None},
+        driver=str(values.get("damping_driver") or "apparent"),
+        latitude=design_latitude,
+        earth=earth,
+    )
 
 
 def load_yaml(path: str | Path, design_latitude: float = math.radians(60.0)) -> CompassParameters:
