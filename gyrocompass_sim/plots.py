@@ -55,3 +55,46 @@ def plot_simulations(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_settling(
+    t: np.ndarray, heading_error: np.ndarray, result: object, path: str | Path, title: str = ""
+) -> None:
+    """Heading error [deg] against hours, the ISO 0.7° band and the readings of a ``SettlingResult``."""
+    plt = _pyplot()
+    fig, (ax, zoom) = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
+    hours = np.asarray(t) / 3600.0
+    error_deg = np.degrees(np.unwrap(heading_error))
+    reading_h = result.reading_times / 3600.0
+    reading_deg = np.degrees(result.readings)
+    for axis in (ax, zoom):
+        axis.plot(hours, error_deg, lw=1.0, label="heading error")
+        axis.plot(reading_h, reading_deg, "o", ms=4, label="30-min readings")
+        if result.settle_point_readings.size:
+            axis.plot(
+                result.settle_point_times / 3600.0,
+                np.degrees(result.settle_point_readings),
+                "s",
+                ms=3,
+                label="settle-point readings",
+            )
+        axis.grid(True, alpha=0.3)
+    if result.settle_time is not None:
+        i = int(round(result.settle_time / (result.reading_times[1] - result.reading_times[0])))
+        triple = reading_deg[i - 2 : i + 1]
+        centre = 0.5 * (triple.max() + triple.min())
+        for axis in (ax, zoom):
+            axis.axhspan(centre - 0.35, centre + 0.35, color="green", alpha=0.15, label="0.7° band")
+            axis.axvline(result.settle_time / 3600.0, color="green", ls="--", label="ISO settling time")
+    else:
+        for axis in (ax, zoom):
+            axis.axhspan(-0.35, 0.35, color="grey", alpha=0.15, label="0.7° band about 0")
+    zoom.set_ylim(-3, 3)
+    ax.set_ylabel("heading error [deg]")
+    zoom.set_ylabel("heading error [deg] (zoom)")
+    zoom.set_xlabel("t [h]")
+    ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

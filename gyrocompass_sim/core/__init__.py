@@ -3,6 +3,22 @@
 Everything is SI with angles in radians. Nothing here imports rclpy.
 """
 
+from .damped_theory import (
+    DampedFoundation,
+    Mode,
+    RandomTorqueCovariance,
+    damped_foundation,
+    nonlinear_jacobian,
+    random_torque_covariance,
+)
+from .damping import (
+    DampingConstants,
+    Valve,
+    ValveController,
+    damped_rates,
+    damped_steady_state,
+    valve_schedule,
+)
 from .dynamics import ModelConstants, rates, rates_absolute, rates_from_frame, velocity_frame
 from .equilibrium import (
     Equilibrium,
@@ -38,16 +54,36 @@ from .motion import (
 )
 from .params import (
     CompassParameters,
+    Damping,
     EarthConstants,
     ParameterError,
     design_epsilon,
+    make_damping,
     preset,
     resolve,
     roitenberg1964,
     space,
 )
+from .settle import SettlingResult, iso_settling, switch_on
 
 __all__ = [
+    "DampedFoundation",
+    "Damping",
+    "DampingConstants",
+    "Mode",
+    "RandomTorqueCovariance",
+    "SettlingResult",
+    "Valve",
+    "ValveController",
+    "damped_foundation",
+    "damped_rates",
+    "damped_steady_state",
+    "iso_settling",
+    "make_damping",
+    "nonlinear_jacobian",
+    "random_torque_covariance",
+    "switch_on",
+    "valve_schedule",
     "Circulation",
     "CompassParameters",
     "EarthConstants",

@@ -13,7 +13,7 @@ from scipy.linalg import expm
 from .dynamics import ModelConstants, velocity_frame
 from .equilibrium import housing_equilibrium, housing_equilibrium_rate
 from .motion import MotionInput
-from .params import CompassParameters
+from .params import CompassParameters, ParameterError
 
 
 @dataclass(frozen=True)
@@ -118,11 +118,29 @@ class FixedFoundation:
         return 2 * math.pi / self.omega2
 
     def approximate_frequencies(self) -> tuple[float, float]:
-        """ω1, ω2 from the approximation (5.17), valid for μ ≫ ν."""
-        nu2, mu2, om2 = self.nu**2, self.mu**2, self.frame_rate**2
-        omega1 = (1 - (mu2 + 3 * nu2) / (2 * nu2 * (mu2 - nu2)) * om2) * self.nu  # (5.17)
-        omega2 = (1 + (3 * mu2 + nu2) / (2 * mu2 * (mu2 - nu2)) * om2) * self.mu
+        """ω1, ω2 from the approximation (5.17), valid for μ ≫ ν; for μ ≈ ν (the space compass, where
+        (5.17) divides by μ² − ν² ≈ 0) ν ∓ Ω of (5.16). Raises :class:`ParameterError` where neither
+        applies (see :meth:`approximation`)."""
+        omega1, omega2, why = self.approximation()
+        if omega1 is None or omega2 is None:
+            raise ParameterError(why)
         return omega1, omega2
+
+    def approximation(self) -> tuple[float | None, float | None, str]:
+        """(ω1, ω2, which): (5.17) for μ ≥ 2ν, (5.16) ω = ν ∓ Ω for |μ/ν − 1| ≤ 1 %, else (None, None,
+        the reason). ``which`` names the equation used."""
+        nu2, mu2, om2 = self.nu**2, self.mu**2, self.frame_rate**2
+        if self.mu >= 2 * self.nu:
+            omega1 = (1 - (mu2 + 3 * nu2) / (2 * nu2 * (mu2 - nu2)) * om2) * self.nu  # (5.17)
+            omega2 = (1 + (3 * mu2 + nu2) / (2 * mu2 * (mu2 - nu2)) * om2) * self.mu
+            return omega1, omega2, "(5.17)"
+        if abs(self.mu / self.nu - 1) <= 0.01:
+            return self.nu - self.frame_rate, self.nu + self.frame_rate, "(5.16)"  # (5.16), μ = ν (5.13)
+        return (
+            None,
+            None,
+            f"mu/nu = {self.mu / self.nu:.4f}: (5.17) assumes mu >> nu and (5.16) mu = nu; neither holds",
+        )
 
     def system_matrix(self, d: complex = 0.0) -> np.ndarray:
         """f(D) of (5.18), (5.21) evaluated at D = d."""
