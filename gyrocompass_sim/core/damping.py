@@ -288,12 +288,12 @@ def damped_steady_state(
     except NoEquilibriumError:
         guess4 = zero_start(steady, undamped)
     guess = np.array(oil_at_rest(guess4, steady, params))
-    if steady.speed == 0.0 and steady.v_up == 0.0:  # at rest: start from the linear settled state (D.6)
-        from .damped_theory import damped_foundation
+    # Add the damped settled offsets of the linear theory at rest (D.6) to the guess.
+    from .damped_theory import damped_foundation
 
-        linear = damped_foundation(steady.latitude, params).settled
-        guess = guess + np.array([linear[0], linear[1], linear[2], linear[3], 0.0, 0.0])
-        guess[4:] = oil_at_rest(tuple(guess[:4]), steady, params)[4:]
+    linear = damped_foundation(steady.latitude, params).settled
+    guess = guess + np.array([linear[0], linear[1], linear[2], linear[3], 0.0, 0.0])
+    guess[4:] = oil_at_rest(tuple(guess[:4]), steady, params)[4:]
     u = params.earth.rotation_rate
     # Angle rates over U; oil rates times τ (then θ − b [rad]): both of order of the angles.
     scale = np.array([u, u, u, u, dc.inv_tau, dc.inv_tau])
