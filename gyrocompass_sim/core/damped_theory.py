@@ -244,15 +244,27 @@ class RandomTorqueCovariance:
     p_inf: np.ndarray | None
 
     def at(self, t: float) -> np.ndarray:
-        """P(t) from P(0) = 0: ∫0^t e^{As} Q e^{Aᵀs} ds by Van Loan's matrix exponential, Q = S_M B Bᵀ."""
+        """P(t) from P(0) = 0: ∫0^t e^{As} Q e^{Aᵀs} ds, Q = S_M B Bᵀ.
+
+        Van Loan's matrix exponential over a short step h = t/2^m with ‖A‖h ≤ 1/2 (over long spans its
+        e^{−At} block overflows), then doubled m times: P(2h) = Φ(h) P(h) Φ(h)ᵀ + P(h), Φ(2h) = Φ(h)².
+        """
         n = self.a.shape[0]
         q = self.intensity * np.outer(self.b, self.b)
+        norm = float(np.linalg.norm(self.a, 1))
+        m = max(0, math.ceil(math.log2(max(norm * t / 0.5, 1.0))))
+        h = t / 2**m
         big = np.zeros((2 * n, 2 * n))
         big[:n, :n] = -self.a
         big[:n, n:] = q
         big[n:, n:] = self.a.T
-        e = expm(big * t)
-        return e[n:, n:].T @ e[:n, n:]
+        e = expm(big * h)
+        phi = e[n:, n:].T  # e^{Ah}
+        p = phi @ e[:n, n:]
+        for _ in range(m):
+            p = phi @ p @ phi.T + p
+            phi = phi @ phi
+        return 0.5 * (p + p.T)
 
     def variances(self, t: np.ndarray) -> np.ndarray:
         """diag P(t) at each time, shape (6, len(t)) [rad²]."""
