@@ -115,7 +115,10 @@ class DampedFoundation:
 
     @property
     def oil_time_constants(self) -> list[float]:
-        """−1/Re λ of the oil roots [s], ascending (the real roots; a slow oil pair counts twice)."""
+        """−1/Re λ of the oil roots [s], ascending (the real roots; a slow oil pair counts twice). Empty
+        without an oil vessel (tilt damping: b only follows θ at −1/τ and acts on nothing)."""
+        if self.k_ns == 0.0 and self.k_ew == 0.0:
+            return []
         return sorted(-1.0 / r for r in _classify(self.roots_matrix)[1] if r != 0.0)
 
     def settled_tilt_formula(self) -> float:

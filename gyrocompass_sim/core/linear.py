@@ -135,7 +135,8 @@ class FixedFoundation:
             omega2 = (1 + (3 * mu2 + nu2) / (2 * mu2 * (mu2 - nu2)) * om2) * self.mu
             return omega1, omega2, "(5.17)"
         if abs(self.mu / self.nu - 1) <= 0.01:
-            return self.nu - self.frame_rate, self.nu + self.frame_rate, "(5.16)"  # (5.16), μ = ν (5.13)
+            om = abs(self.frame_rate)  # ω1 is the slower one in either hemisphere
+            return self.nu - om, self.nu + om, "(5.16)"  # (5.16), μ = ν (5.13)
         return (
             None,
             None,
