@@ -220,7 +220,9 @@ def nonlinear_jacobian(
     y_ss = np.array(damped_steady_state(motion, params))
 
     def f(y: np.ndarray, m_z: float = 0.0) -> np.ndarray:
-        return np.array(damped_rates_from_frame(*y, frame, constants, dc, 1.0, (0.0, 0.0, m_z, 0.0)))
+        moments = (0.0, 0.0, m_z, 0.0)
+        rate = damped_rates_from_frame(y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, 1.0, moments)
+        return np.array(rate)
 
     jac = np.empty((6, 6))
     for j in range(6):

@@ -235,7 +235,9 @@ def rk4_step6(
     trig = (sin, cos, asin, sqrt)
 
     def f(s: Sequence[Number]) -> tuple[Number, ...]:
-        return damped_rates_from_frame(*s, frame, constants, dc, valve_open, moments, *trig)
+        return damped_rates_from_frame(
+            s[0], s[1], s[2], s[3], s[4], s[5], frame, constants, dc, valve_open, moments, *trig
+        )
 
     k1 = f(y)
     h2 = 0.5 * h
@@ -299,7 +301,8 @@ def damped_steady_state(
     scale = np.array([u, u, u, u, dc.inv_tau, dc.inv_tau])
 
     def residual(x: np.ndarray) -> np.ndarray:
-        return np.array(damped_rates_from_frame(*x, frame, constants, dc)) / scale
+        rate = damped_rates_from_frame(x[0], x[1], x[2], x[3], x[4], x[5], frame, constants, dc)
+        return np.array(rate) / scale
 
     solution = root(residual, guess, method="hybr", options={"xtol": 1e-14})
     for _ in range(3):  # polish: hybr may stop on "not making good progress" near the root

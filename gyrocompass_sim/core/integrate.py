@@ -55,7 +55,8 @@ class RealTimeStepper:
 
     With a damped compass the state has six entries (α, β, γ, δ, b_ns, b_ew); a 4-entry ``state`` is
     extended with the oil at rest (D.2). The ``valve`` is evaluated at the start of each call from the
-    stepper's clock :attr:`time` (the sum of the dt so far) and the call's motion, and held over the call;
+    stepper's clock :attr:`time` (the sum of the dt so far, kept with damping only) and the call's motion,
+    and held over the call;
     :attr:`valve_open` is its state (always True for an undamped compass).
     """
 
@@ -101,7 +102,7 @@ class RealTimeStepper:
         noisy = any(self.torque_psd)
         if self.damping is not None:
             self.valve_open = self.valve.update(self.time, motion)
-            self.state = self._step_damped(substeps, h, frame, noisy)
+            self.state = self._step_damped(substeps, h, frame, noisy, self.damping)
             self.time += dt
             return self.state
         a, b, g, d = self.state
@@ -111,18 +112,22 @@ class RealTimeStepper:
         if not all(math.isfinite(v) for v in (a, b, g, d)):
             raise FloatingPointError("the compass state became non-finite")
         self.state = (a, b, g, d)
-        self.time += dt
         return self.state
 
     def _step_damped(
-        self, substeps: int, h: float, frame: tuple[float, float, float, float, float, float], noisy: bool
+        self,
+        substeps: int,
+        h: float,
+        frame: tuple[float, float, float, float, float, float],
+        noisy: bool,
+        damping: DampingConstants,
     ) -> State:
         """The damped substeps (D.1)–(D.4) with the valve held over the call."""
         y: tuple[float, ...] = self.state
         valve = 1.0 if self.valve_open else 0.0
         for _ in range(substeps):
             moments = self._draw(h) if noisy else (0.0, 0.0, 0.0, 0.0)
-            y = rk4_step6(y, h, frame, self.constants, self.damping, valve, moments)
+            y = rk4_step6(y, h, frame, self.constants, damping, valve, moments)
         if not all(math.isfinite(v) for v in y):
             raise FloatingPointError("the compass state became non-finite")
         return y
@@ -474,7 +479,9 @@ def _simulate_damped(
             v = scenario.velocity(t)
             phi = latitude if fixed_latitude else y[6]
             frame = frame_and_acceleration(phi, v.v_east, v.v_north, v.a_east, v.a_north, 0.0, 0.0, r, u)
-            out = damped_rates_from_frame(*y[:6], frame, constants, dc, current[0], moments)
+            out = damped_rates_from_frame(
+                y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, current[0], moments
+            )
             return [*out, 0.0 if fixed_latitude else v.v_north / r]
     else:
         eq0 = equilibrium(motion0, params)
@@ -501,8 +508,7 @@ def _simulate_damped(
         states = _rk4_over_grid(rhs, y0, t_out, edges, max_step, psd, rng, on_interval)
     else:
         states = _adaptive_over_grid(rhs, y0, t_out, edges, rtol, atol, math.inf, on_interval)
-    four = np.column_stack([states[:, :4], states[:, 6]])
-    result = _result(params, scenario, t_out, four, model)
+    result = _result(params, scenario, t_out, np.column_stack([states[:, :4], states[:, 6]]), model)
     open_out = np.array([valve_open_at(schedule, float(t)) for t in t_out])
     return replace(result, b_ns=states[:, 4].copy(), b_ew=states[:, 5].copy(), valve_open=open_out)
 
@@ -627,7 +633,7 @@ def monte_carlo(
             m = tuple(moments)
             if damped:
                 trig = (np.sin, np.cos, np.arcsin, np.sqrt)
-                state = list(rk4_step6(state, h, frame, constants, dc, valve_value, m, *trig))
+                state = list(rk4_step6(state, h, frame, constants, dc, valve_value, m, *trig))  # type: ignore[arg-type]
             else:
                 state = list(rk4_step(*state, h, frame, constants, m, np.sin, np.cos))
         x1 = np.remainder(state[0] - eq.alpha_star + np.pi, 2 * np.pi) - np.pi
