@@ -234,9 +234,10 @@ def simulate(
     """Run the compass over a scenario from t = 0 to ``duration`` [s], sampled every ``output_interval``.
 
     A damped compass (``params.damping``) integrates six states; its ``valve`` (default open) follows
-    :func:`valve_schedule` of the scenario, whose switch times become integration breakpoints. The start
-    has the oil at rest (b = θ of the start state, (D.2)); ``start = steady`` with damping is the damped
-    settled state (D.6). ``initial_heading_error`` [rad] is added to α of the start (a switch-on error).
+    :func:`valve_schedule` of the scenario, whose switch times become integration breakpoints. The zero
+    start has the oil at rest (b = θ of the start state (D.2), with the accelerations at t = 0 left out);
+    ``start = steady`` with damping is the damped settled state (D.6). ``initial_heading_error`` [rad]
+    is added to α of the start (a switch-on error).
 
     ``model``: ``nonlinear`` (1.25) or ``linear`` (4.3) (x about the reference motion). ``start``:
     ``zero`` (the paper's x(0) = 0) or ``steady`` (§6). Latitude follows φ' = v_N/R unless
@@ -462,7 +463,10 @@ def _simulate_damped(
     motion0 = MotionInput(latitude, v0.v_east, v0.v_north, v0.a_east, v0.a_north)
     if start == "zero":
         four = zero_start(motion0, params)
-        start_state = oil_at_rest((four[0] + initial_heading_error, *four[1:]), motion0, params)
+        # The oil at rest as on the course before any manoeuvre: accelerations zero (a run that starts
+        # inside a turn would otherwise start with the oil flowed toward the turn's apparent vertical).
+        unaccelerated = MotionInput(latitude, v0.v_east, v0.v_north)
+        start_state = oil_at_rest((four[0] + initial_heading_error, *four[1:]), unaccelerated, params)
     else:
         settled = damped_steady_state(motion0, params)
         start_state = (settled[0] + initial_heading_error, *settled[1:])
