@@ -37,6 +37,7 @@ test-noros: $(NOROS)/.installed
 
 bench: $(STAMP)
 	$(PY) bench/bench_core.py
+	$(PY) bench/bench_damping.py
 	$(PY) bench/bench_replay.py
 	$(PY) bench/bench_record.py
 	$(PY) bench/bench_node.py

@@ -30,6 +30,7 @@ from gyrocompass_sim.core import (
     nonlinear_jacobian,
     random_torque_covariance,
     rates,
+    resize_state,
     roitenberg1964,
     simulate,
     space,
@@ -429,3 +430,25 @@ def test_bounded_heading_variance_needs_the_east_west_pair():
     assert day > 1.5 * half and day > 5 * p_ring.p_inf[0, 0]  # still growing, nearly linearly
     assert p_ring.at(24 * 3600.0)[0, 0] == pytest.approx(p_ring.p_inf[0, 0], rel=1e-6)
     assert tilt_damping_coefficient(0.0, lat) == 0.0
+
+
+def test_state_grows_and_shrinks_with_the_damping_setting():
+    """Switching damping on at run time adds the oil at rest (b = θ of the state on the steady course);
+    switching it off drops b; the 4-state part is untouched both ways."""
+    lat = math.radians(60)
+    undamped = roitenberg1964(lat)
+    damped = undamped.with_damping(Damping())
+    motion = MotionInput(lat, 10.0, 2.0, 0.3, -0.2)
+    four = (0.01, 0.002, -0.001, 0.2)
+    six = resize_state(four, damped, motion)
+    assert six[:4] == four
+    assert six[4] == pytest.approx(0.002 + w2_over_g(lat), abs=2e-4)  # θ_ns ≈ β + W2/g (+ Coriolis)
+    assert resize_state(six, undamped, motion) == four
+    assert resize_state(six, damped, motion) == six
+    with pytest.raises(ParameterError, match="5 entries"):
+        resize_state((0.0,) * 5, damped, motion)
+    with pytest.raises(ParameterError, match="motion="):
+        RealTimeStepper(damped, four)
+    with pytest.raises(ParameterError, match="needs 6"):
+        RealTimeStepper(damped, (0.0,) * 5)
+    assert RealTimeStepper(damped, six).state == six

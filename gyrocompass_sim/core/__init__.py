@@ -17,6 +17,7 @@ from .damping import (
     ValveController,
     damped_rates,
     damped_steady_state,
+    resize_state,
     valve_schedule,
 )
 from .dynamics import ModelConstants, rates, rates_absolute, rates_from_frame, velocity_frame
@@ -82,6 +83,7 @@ __all__ = [
     "make_damping",
     "nonlinear_jacobian",
     "random_torque_covariance",
+    "resize_state",
     "switch_on",
     "valve_schedule",
     "Circulation",

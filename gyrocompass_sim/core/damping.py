@@ -316,3 +316,18 @@ def damped_steady_state(
         )
     a, b, g, d, bn, be = (float(v) for v in solution.x)
     return wrap_angle(a), b, g, d, bn, be
+
+
+def resize_state(state: Sequence[float], params: CompassParameters, motion: MotionInput) -> tuple[float, ...]:
+    """A state for ``params`` from one of another damping setting (damping switched on or off at run time):
+    4 → 6 puts the oil at rest for ``motion`` (accelerations left out, (D.2)), 6 → 4 drops b_ns, b_ew, and
+    a state of the right size is returned unchanged."""
+    values = tuple(float(v) for v in state)
+    if len(values) not in (4, 6):
+        raise ParameterError(f"state has {len(values)} entries; a compass state has 4 or 6")
+    if len(values) == params.state_size:
+        return values
+    if params.damping is None:
+        return values[:4]
+    steady = MotionInput(motion.latitude, motion.v_east, motion.v_north, 0.0, 0.0, motion.v_up, 0.0)
+    return oil_at_rest(values, steady, params)

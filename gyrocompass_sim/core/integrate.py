@@ -54,9 +54,9 @@ class RealTimeStepper:
     ``torque_psd`` a random moment is drawn for each substep from ``rng``.
 
     With a damped compass the state has six entries (α, β, γ, δ, b_ns, b_ew); a 4-entry ``state`` is
-    extended with the oil at rest (D.2). The ``valve`` is evaluated at the start of each call from the
-    stepper's clock :attr:`time` (the sum of the dt so far, kept with damping only) and the call's motion,
-    and held over the call;
+    extended with the oil at rest (D.2) for ``motion`` (required then). The ``valve`` is evaluated at the
+    start of each call from the stepper's clock :attr:`time` (the sum of the dt so far, kept with damping
+    only) and the call's motion, and held over the call;
     :attr:`valve_open` is its state (always True for an undamped compass).
     """
 
@@ -82,7 +82,11 @@ class RealTimeStepper:
         self.time = 0.0
         values = tuple(float(v) for v in state)
         if self.damping is not None and len(values) == 4:
-            values = oil_at_rest(values, motion or MotionInput(0.0), params)
+            if motion is None:
+                raise ParameterError(
+                    "a 4-entry state for a damped compass needs motion= (the oil at rest, D.2)"
+                )
+            values = oil_at_rest(values, motion, params)
         if len(values) != params.state_size:
             raise ParameterError(f"state has {len(values)} entries; this compass needs {params.state_size}")
         self.state: State = values
