@@ -494,6 +494,7 @@ def cmd_settle(args: argparse.Namespace) -> int:
             None if result.envelope_settle_time is None else result.envelope_settle_time / 3600.0
         ),
         "settle_point_error_deg": sp_deg,
+        "settle_triple_span_deg": None if result.triple_span is None else math.degrees(result.triple_span),
         "settle_point_limit_deg": limit_deg,
         "settle_point_within_limit": None if sp_deg is None else abs(sp_deg) <= limit_deg,
         "settled_within_6h": result.settle_time is not None and result.settle_time <= 6 * 3600.0,

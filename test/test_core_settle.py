@@ -28,6 +28,9 @@ def test_exponential_decay_settles_when_three_readings_span_the_band():
     error = np.radians(10.0) * np.exp(-t / HOUR)
     result = iso_settling(t, error)
     assert result.settle_time == 3.5 * HOUR
+    assert math.degrees(result.triple_span) == pytest.approx(
+        10 * math.exp(-2.5) * (1 - math.exp(-1)), rel=1e-6
+    )
     expected_sp = np.mean([10.0 * math.exp(-(3.5 + j / 3)) for j in range(1, 11)])
     assert math.degrees(result.settle_point_error) == pytest.approx(expected_sp, rel=1e-3)
     envelope = -math.log(0.07 + math.exp(-12.0)) * HOUR

@@ -46,6 +46,8 @@ class SettlingResult:
         reading_times, readings: the 30-min readings used [s], [rad].
         settle_point_times, settle_point_readings: the 20-min readings after settling [s], [rad].
         reason: why a value is None ("" if none is).
+        triple_span: max − min of the settling triple [rad] (None if not settled): a triple just inside
+            the band moves by one reading with the grid's phase (DAMPING.md D4).
     """
 
     settle_time: float | None
@@ -56,6 +58,7 @@ class SettlingResult:
     settle_point_times: np.ndarray = field(default_factory=lambda: np.empty(0))
     settle_point_readings: np.ndarray = field(default_factory=lambda: np.empty(0))
     reason: str = ""
+    triple_span: float | None = None
 
 
 def _sample(t: np.ndarray, error: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -91,10 +94,12 @@ def iso_settling(
     readings = _sample(t, error, reading_times)
     reasons = []
     settle_time = None
+    span = None
     for i in range(n_read - 2):
         triple = readings[i : i + 3]
         if triple.max() - triple.min() <= band:
             settle_time = float(reading_times[i + 2] - start)
+            span = float(triple.max() - triple.min())
             break
     if settle_time is None:
         reasons.append(
@@ -128,7 +133,7 @@ def iso_settling(
             sp_times = np.empty(0)
     return SettlingResult(
         settle_time, envelope, sp_error, reading_times - start, readings, sp_times - start if sp_times.size
-        else sp_times, sp_readings, "; ".join(reasons),
+        else sp_times, sp_readings, "; ".join(reasons), span,
     )  # fmt: skip
 
 
