@@ -36,6 +36,7 @@ from gyrocompass_sim.core import (
     space,
 )
 from gyrocompass_sim.core.damped_theory import reduced_schuler_roots
+from gyrocompass_sim.core.dynamics import frame_of
 from gyrocompass_sim.core.params import GF_CM, tilt_damping_coefficient
 
 ARCMIN = 180 * 60 / math.pi
@@ -83,6 +84,43 @@ def test_k_zero_reproduces_the_paper_rates_exactly(
     state = (alpha, beta, gamma, delta)
     six = damped_rates((*state, b_ns, b_ew), motion, constants, DampingConstants.from_parameters(params))
     assert six[:4] == rates(state, motion, constants)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    state=st.tuples(angles, st.floats(-0.02, 0.02), st.floats(-0.05, 0.05), st.floats(-0.2, 0.6)),
+    oil=st.tuples(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05)),
+    motion=st.tuples(st.floats(-1.4, 1.4), velocities, velocities, accelerations, accelerations),
+    k=st.tuples(st.floats(0.0, 0.99), st.floats(0.0, 0.99), st.floats(0.0, 0.5)),
+    driver=st.sampled_from(["apparent", "geometric"]),
+    valve=st.sampled_from([0.0, 1.0]),
+)
+def test_damped_rates_equal_1_25_with_the_oil_moments_as_external_moments(
+    state, oil, motion, k, driver, valve
+):
+    """Second formulation: the one-pass damped rates against (1.25) of dynamics.rates with the moments of
+    (D.3)/(D.4) built from the direction cosines (PHYSICS.md §1.2), projected on ζ̂, x̂*, ẑ as vectors."""
+    params = roitenberg1964(math.radians(60)).with_damping(Damping(k[0], k[1], 700.0, k[2], driver))
+    m = MotionInput(*motion)
+    constants = ModelConstants.from_parameters(params)
+    dc = DampingConstants.from_parameters(params)
+    a, b, g, _ = state
+    sa, ca, sb, cb, sg, cg = math.sin(a), math.cos(a), math.sin(b), math.cos(b), math.sin(g), math.cos(g)
+    x_row = np.array([-ca * cg + sa * sb * sg, -sa * cg - ca * sb * sg, cb * sg])
+    z_row = np.array([-sa * cb, ca * cb, sb])
+    w = np.array(frame_of(m, constants)[3:]) if driver == "apparent" else np.zeros(3)
+    apparent_up = np.array([w[0], w[1], G + w[2]]) / math.hypot(w[0], w[1], G + w[2])  # −g_eff/G (D.1)
+    theta_ns, theta_ew = math.asin(z_row @ apparent_up), math.asin(x_row @ apparent_up)
+    lp = params.pendulous_moment
+    vector = -k[0] * lp * oil[0] * x_row + k[1] * lp * oil[1] * z_row  # (D.3)
+    nodal = np.array([-ca, -sa, 0.0])
+    moments = (vector[2] - k[2] * lp * theta_ns, vector @ nodal, vector @ z_row, 0.0)
+    expected = rates(state, m, constants, moments)
+    got = damped_rates((*state, *oil), m, constants, dc, valve)
+    scale = max(abs(v) for v in expected) + 1e-12
+    np.testing.assert_allclose(got[:4], expected, rtol=0, atol=1e-12 * scale)
+    assert got[4] == pytest.approx(valve / 700.0 * (theta_ns - oil[0]), abs=1e-15)
+    assert got[5] == pytest.approx(valve / 700.0 * (theta_ew - oil[1]), abs=1e-15)
 
 
 def test_k_zero_run_equals_the_undamped_run_and_the_4_state_path_is_unchanged():

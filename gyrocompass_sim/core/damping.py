@@ -18,7 +18,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .dynamics import ZERO_MOMENTS, ModelConstants, Number, Trig, frame_of, rates_from_frame
+from .dynamics import ZERO_MOMENTS, ModelConstants, Number, Trig, frame_of
 from .motion import MotionInput, Scenario
 from .params import CompassParameters, Damping, ParameterError, check_range
 
@@ -186,18 +186,46 @@ def damped_rates_from_frame(
     """(α', β', γ', δ', b_ns', b_ew') [rad/s]: (1.25) with the oil moments (D.3), the tilt damper (D.4)
     and the oil flow (D.2). ``valve_open`` is 1 (open) or 0 (closed; b' = 0); ``moments`` are further
     external moments (M_ζ, M_x*, M_z, M_y1) [N·m], added to the damping moments."""
-    theta_ns, theta_ew = oil_drivers(alpha, beta, gamma, frame, dc, sin, cos, asin, sqrt)
+    # One pass: the trigonometry is shared by the drivers (D.1), the moments (D.3) and (1.25). The (1.25)
+    # part is the arithmetic of dynamics.rates_from_frame, term for term (k = 0 is tested bit for bit).
+    u1, u2, u3, w1, w2, w3 = frame
+    c = constants
+    sa, ca = sin(alpha), cos(alpha)
     sb, cb = sin(beta), cos(beta)
     sg, cg = sin(gamma), cos(gamma)
+    sd, cd = sin(delta), cos(delta)
+    # (D.1): rows z and x of the direction cosines (PHYSICS.md §1.2).
+    z_e, z_n, z_u = -sa * cb, ca * cb, sb
+    x_e, x_n, x_u = -ca * cg + sa * sb * sg, -sa * cg - ca * sb * sg, cb * sg
+    if dc.apparent:
+        up = dc.gravity + w3
+        big_g = sqrt(w1 * w1 + w2 * w2 + up * up)  # G = |g_eff|
+        theta_ns = asin((w1 * z_e + w2 * z_n + up * z_u) / big_g)
+        theta_ew = asin((w1 * x_e + w2 * x_n + up * x_u) / big_g)
+    else:
+        theta_ns, theta_ew = asin(z_u), asin(x_u)
     # (D.3): M = −P_ns b_ns x̂ + P_ew b_ew ẑ; M·ζ̂ = −P_ns b_ns x_U + P_ew b_ew z_U, M·x̂* = −P_ns b_ns cos γ
-    # exactly (x̂·x̂* = cos γ, ẑ·x̂* = 0), M·ẑ = P_ew b_ew (x̂ ⊥ ẑ), M_y1 = 0.
+    # exactly (x̂·x̂* = cos γ, ẑ·x̂* = 0), M·ẑ = P_ew b_ew (x̂ ⊥ ẑ), M_y1 = 0; (D.4) adds −k_t lP θ_ns to M_ζ.
     m_ns, m_ew = dc.p_ns * b_ns, dc.p_ew * b_ew
-    m_zeta = -m_ns * cb * sg + m_ew * sb - dc.p_tilt * theta_ns  # (D.3), (D.4)
-    m_xstar = -m_ns * cg
-    m_z = m_ew
-    total = (moments[0] + m_zeta, moments[1] + m_xstar, moments[2] + m_z, moments[3])
-    d_alpha, d_beta, d_gamma, d_delta = rates_from_frame(
-        alpha, beta, gamma, delta, frame, constants, total, sin, cos
+    m_zeta = moments[0] + (-m_ns * cb * sg + m_ew * sb - dc.p_tilt * theta_ns)
+    m_xstar = moments[1] + -m_ns * cg
+    m_z = moments[2] + m_ew
+    m_y1 = moments[3]
+    # (1.25) solved in the order of PHYSICS.md §5.3, as in dynamics.rates_from_frame.
+    xi = c.angular_momentum * (c.cos_epsilon * cd + c.sin_epsilon * sd)
+    h = c.angular_momentum * (c.sin_epsilon * cd - c.cos_epsilon * sd)
+    lm = c.pendulous_mass_offset
+    lm_w1, lm_w2 = lm * w1, lm * w2
+    pend = c.pendulous_moment + lm * w3
+    sb_cg, sb_sg = sb * cg, sb * sg
+    q_alpha = lm_w1 * (-sa * sg + ca * sb_cg) + lm_w2 * (ca * sg + sa * sb_cg)  # (1.24)
+    q_beta = (lm_w1 * sa - lm_w2 * ca) * cb * cg - pend * sb_cg
+    q_gamma = lm_w1 * (ca * cg - sa * sb_sg) + lm_w2 * (sa * cg + ca * sb_sg) - pend * cb * sg
+    d_delta = (q_gamma + m_z) / h
+    d_beta = (q_alpha + m_zeta - h * sb * d_delta) / (xi * cb) - (u1 * ca + u2 * sa)
+    d_alpha = ((-q_beta + m_xstar) / xi - (u1 * sa * sb - u2 * ca * sb + u3 * cb)) / cb
+    d_gamma = (
+        (c.spring_constant * sd * cd - m_y1) / h - d_alpha * sb - (-u1 * sa * cb + u2 * ca * cb + u3 * sb)
     )
     flow = valve_open * dc.inv_tau
     return d_alpha, d_beta, d_gamma, d_delta, flow * (theta_ns - b_ns), flow * (theta_ew - b_ew)  # (D.2)
@@ -233,19 +261,31 @@ def rk4_step6(
 ) -> tuple[Number, ...]:
     """One classical RK4 step of the six damped rates with frame, valve and moments held over the step."""
     trig = (sin, cos, asin, sqrt)
-
-    def f(s: Sequence[Number]) -> tuple[Number, ...]:
-        return damped_rates_from_frame(
-            s[0], s[1], s[2], s[3], s[4], s[5], frame, constants, dc, valve_open, moments, *trig
-        )
-
-    k1 = f(y)
+    f = damped_rates_from_frame
+    a, b, g, d, bn, be = y
+    k1 = f(a, b, g, d, bn, be, frame, constants, dc, valve_open, moments, *trig)
     h2 = 0.5 * h
-    k2 = f([y[i] + h2 * k1[i] for i in range(6)])
-    k3 = f([y[i] + h2 * k2[i] for i in range(6)])
-    k4 = f([y[i] + h * k3[i] for i in range(6)])
+    k2 = f(
+        a + h2 * k1[0], b + h2 * k1[1], g + h2 * k1[2], d + h2 * k1[3], bn + h2 * k1[4], be + h2 * k1[5],
+        frame, constants, dc, valve_open, moments, *trig,
+    )  # fmt: skip
+    k3 = f(
+        a + h2 * k2[0], b + h2 * k2[1], g + h2 * k2[2], d + h2 * k2[3], bn + h2 * k2[4], be + h2 * k2[5],
+        frame, constants, dc, valve_open, moments, *trig,
+    )  # fmt: skip
+    k4 = f(
+        a + h * k3[0], b + h * k3[1], g + h * k3[2], d + h * k3[3], bn + h * k3[4], be + h * k3[5],
+        frame, constants, dc, valve_open, moments, *trig,
+    )  # fmt: skip
     h6 = h / 6.0
-    return tuple(y[i] + h6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(6))
+    return (
+        a + h6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+        b + h6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+        g + h6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
+        d + h6 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
+        bn + h6 * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]),
+        be + h6 * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]),
+    )
 
 
 def oil_at_rest(
