@@ -23,21 +23,15 @@ from .core import (
     SimulationResult,
     SteadyCourse,
     course_change,
-    damped_foundation,
-    damped_steady_state,
     equilibrium,
     fixed_foundation,
-    iso_settling,
     monte_carlo,
-    random_torque_covariance,
     resolve,
     simulate,
     speed_change,
-    switch_on,
 )
-from .core.damping import VALVE_MODES, Valve
 from .core.motion import Scenario
-from .core.params import DAMPING_DRIVERS, DAMPING_KINDS, Damping, check_range, make_damping
+from .core.params import check_range
 from .progress import Progress
 
 SIMULATE_COLUMNS = (
@@ -59,9 +53,6 @@ SIMULATE_COLUMNS = (
     "heading_indicated_deg",
     "heading_corrected_deg",
 )
-DAMPED_COLUMNS = ("b_ns_rad", "b_ew_rad", "valve_open")
-"""Extra ``simulate`` CSV columns with damping (valve_open: 1 open, 0 closed)."""
-SETTLE_COLUMNS = ("t_s", "heading_error_deg", "x2_rad", "x3_rad", "x4_rad", "b_ns_rad", "b_ew_rad")
 MONTECARLO_COLUMNS = (
     "t_s",
     "var_x1",
@@ -93,85 +84,9 @@ def _add_compass_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--angular-momentum", type=float, default=None, help="override 2B [N·m·s]")
     parser.add_argument("--spring-constant", type=float, default=None, help="override κ [N·m]")
     parser.add_argument("--pendulous-moment", type=float, default=None, help="override lP [N·m]")
-    _add_damping_options(parser)
+    from .cli_damping import add_damping_options  # DAMPING.md
 
-
-def _add_damping_options(parser: argparse.ArgumentParser) -> None:
-    """Damping of the compass (DAMPING.md): oil vessel or tilt damping."""
-    parser.add_argument(
-        "--damping",
-        choices=DAMPING_KINDS,
-        default=None,
-        help="none (the paper) | oil (vessel, damping in azimuth) | tilt (Sperry type); "
-        "default: none, or the compass file's",
-    )
-    parser.add_argument("--damping-k", type=float, default=None, help="oil: k_ns = k_ew in [0, 1) (0.70)")
-    parser.add_argument("--damping-k-ew", type=float, default=None, help="oil: override k_ew in [0, 1)")
-    parser.add_argument("--damping-tau", type=float, default=None, help="oil time constant τ [s] (√(R/g))")
-    parser.add_argument(
-        "--damping-driver",
-        choices=DAMPING_DRIVERS,
-        default=None,
-        help="apparent (default) | geometric vertical",
-    )
-    parser.add_argument(
-        "--tilt-damping-ratio",
-        type=float,
-        default=None,
-        help="tilt: damping ratio ζ of the Schuler mode (0.33)",
-    )
-
-
-def damping_from_args(
-    args: argparse.Namespace, params: CompassParameters, design_latitude: float
-) -> Damping | None:
-    """The damping selected by the ``--damping*`` options, starting from the compass file's."""
-    base = params.damping
-    kind = args.damping or (base.kind if base is not None else "none")
-    given = [
-        flag
-        for flag, value in (
-            ("--damping-k", args.damping_k),
-            ("--damping-k-ew", args.damping_k_ew),
-            ("--damping-tau", args.damping_tau),
-            ("--damping-driver", args.damping_driver),
-            ("--tilt-damping-ratio", args.tilt_damping_ratio),
-        )
-        if value is not None
-    ]
-    if kind == "none":
-        if given:
-            raise ParameterError(f"{given[0]} needs --damping oil or tilt (the compass is undamped)")
-        return None
-    if args.damping is None and not given:
-        return base
-    checks = (
-        ("--damping-k", args.damping_k, 0.0, 1.0),
-        ("--damping-k-ew", args.damping_k_ew, 0.0, 1.0),
-        ("--tilt-damping-ratio", args.tilt_damping_ratio, 0.0, 1.0),
-    )
-    for flag, value, low, high in checks:
-        if value is not None:
-            check_range(flag, value, low, high, high_open=True)
-    if args.damping_tau is not None:
-        check_range("--damping-tau", args.damping_tau, 0.0, None, low_open=True, unit=" s")
-    same = base is not None and base.kind == kind
-    k = args.damping_k if args.damping_k is not None else (base.k_ns if same and kind == "oil" else None)
-    k_ew = args.damping_k_ew
-    if k_ew is None and same and kind == "oil" and args.damping_k is None:
-        k_ew = base.k_ew
-    tau = args.damping_tau if args.damping_tau is not None else (base.tau if same else None)
-    driver = args.damping_driver or (base.driver if same else "apparent")
-    return make_damping(
-        kind,
-        k=k,
-        k_ew=k_ew,
-        tau=tau,
-        driver=driver,
-        tilt_damping_ratio=args.tilt_damping_ratio,
-        latitude=design_latitude,
-        earth=params.earth,
-    )
+    add_damping_options(parser)
 
 
 def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, float]:
@@ -211,6 +126,8 @@ def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, floa
     else:
         params = resolve(args.compass, math.radians(design_deg), epsilon=epsilon)
     if hasattr(args, "damping"):
+        from .cli_damping import damping_from_args
+
         params = params.with_damping(damping_from_args(args, params, math.radians(design_deg)))
     latitude = params.check_latitude(math.radians(latitude_deg), "--latitude-deg")
     return params, latitude
@@ -257,6 +174,8 @@ def cmd_theory(args: argparse.Namespace) -> int:
     if omega1_approx is None:
         null_reasons["omega_approx_equation"] = approximation
     if params.damping is not None:
+        from .cli_damping import damped_theory
+
         result.update(damped_theory(latitude, params, null_reasons))
     else:
         result["damping"] = "none"
@@ -269,51 +188,6 @@ def cmd_theory(args: argparse.Namespace) -> int:
     json.dump(result, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0
-
-
-def damped_theory(latitude: float, params: CompassParameters, null_reasons: dict[str, str]) -> dict:
-    """The damped keys of ``theory`` (DAMPING.md D3): modes and oil time constants of (D.5), settled state."""
-    damping = params.damping
-    assert damping is not None
-    out: dict[str, object] = {
-        "damping": damping.kind,
-        "damping_k_ns": damping.k_ns,
-        "damping_k_ew": damping.k_ew,
-        "damping_tau_s": damping.tau,
-        "damping_k_t": damping.k_t,
-        "damping_driver": damping.driver,
-    }
-    df = damped_foundation(latitude, params)
-    modes = df.modes
-    out["roots_rad_s"] = [[float(r.real), float(r.imag)] for r in sorted(df.roots_matrix, key=abs)]
-    for index, label in ((0, "1"), (1, "2")):
-        mode = modes[index] if len(modes) > index else None
-        keys = (f"damped_period{label}_min", f"decay_time{label}_min")
-        if mode is None:
-            for key in keys:
-                out[key] = None
-                null_reasons[key] = "the mode is not oscillatory at this setting (no complex pair)"
-            if label == "1":
-                out["ratio_per_swing1"] = None
-                null_reasons["ratio_per_swing1"] = null_reasons[keys[0]]
-            continue
-        out[keys[0]] = mode.damped_period / 60.0
-        out[keys[1]] = None if mode.decay_time is None else mode.decay_time / 60.0
-        if mode.decay_time is None:
-            null_reasons[keys[1]] = "the mode is not damped (Re λ ≥ 0)"
-        if label == "1":
-            out["ratio_per_swing1"] = mode.ratio_per_swing
-    out["oil_time_constants_min"] = [tc / 60.0 for tc in df.oil_time_constants]
-    try:
-        settled = damped_steady_state(MotionInput(latitude), params)
-        out["settled_tilt_deg"] = math.degrees(settled[1])
-        out["settled_heading_error_deg"] = math.degrees(settled[0])
-    except ParameterError as error:
-        out["settled_tilt_deg"] = out["settled_heading_error_deg"] = None
-        null_reasons["settled_tilt_deg"] = null_reasons["settled_heading_error_deg"] = str(error)
-    out["settled_tilt_linear_deg"] = math.degrees(float(df.settled[1]))
-    out["settled_heading_error_linear_deg"] = math.degrees(float(df.settled[0]))
-    return out
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -396,6 +270,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
+    from .core.damping import Valve
+
     result = simulate(
         params,
         scenario,
@@ -412,6 +288,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         valve=Valve(args.valve),
     )
     rows = simulation_rows(result)
+    from .cli_damping import DAMPED_COLUMNS
+
     header = SIMULATE_COLUMNS + (DAMPED_COLUMNS if params.damping is not None else ())
     write_csv(args.output, header, rows)
     if args.plot:
@@ -444,85 +322,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             progress=progress.update,
         )
     if params.damping is not None:  # (D.9): P(t) of the Jacobian at the damped settled state
+        from .core import random_torque_covariance
+
         theory = random_torque_covariance(latitude, params, psd).variances(result.t)[:4]
     else:
         theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
     write_csv(args.output, MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
-    return 0
-
-
-def check_output_path(flag: str, path: str | None, overwrite: bool) -> Path | None:
-    """Fail early (exit 2) unless ``path`` can be written: its folder exists, it is not a folder, and it
-    does not exist yet unless ``overwrite``."""
-    if path is None:
-        return None
-    target = Path(path)
-    if target.is_dir():
-        raise ParameterError(f"{flag} = {path!r} is a directory")
-    if not target.parent.is_dir():
-        raise ParameterError(f"{flag} = {path!r}: the folder {str(target.parent)!r} does not exist")
-    if target.exists() and not overwrite:
-        raise ParameterError(f"{flag} = {path!r} exists (pass --overwrite to replace it)")
-    return target
-
-
-def cmd_settle(args: argparse.Namespace) -> int:
-    """Switch-on at rest with a heading error; settling after ISO 22090-1 §3.10–3.11 (DAMPING.md D4)."""
-    plot = check_output_path("--plot", args.plot, args.overwrite)
-    output = check_output_path("--output", args.output, args.overwrite)
-    params, latitude = compass_from_args(args)
-    error0 = math.radians(check_range("--initial-error-deg", args.initial_error_deg, -180.0, 180.0))
-    duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
-    interval = check_range("--output-interval", args.output_interval, 0.0, 1800.0, low_open=True, unit=" s")
-    max_step = check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s")
-    run = switch_on(params, latitude, error0, duration, interval, max_step=max_step)
-    heading_error = run.x[0]  # at rest α* = 0: indicated − true heading
-    result = iso_settling(run.t, heading_error)
-    limit_deg = 0.75 / math.cos(latitude)  # A.821: ±0.75°·sec φ
-    sp_deg = None if result.settle_point_error is None else math.degrees(result.settle_point_error)
-    reasons = [result.reason] if result.reason else []
-    if params.damping is None:
-        reasons.insert(0, "the undamped compass (the paper's) never settles: its oscillation does not decay")
-    report = {
-        "compass": params.name,
-        "damping": "none" if params.damping is None else params.damping.kind,
-        "latitude_deg": math.degrees(latitude),
-        "initial_error_deg": math.degrees(error0),
-        "duration_h": duration / 3600.0,
-        "settle_time_h": None if result.settle_time is None else result.settle_time / 3600.0,
-        "envelope_settle_time_h": (
-            None if result.envelope_settle_time is None else result.envelope_settle_time / 3600.0
-        ),
-        "settle_point_error_deg": sp_deg,
-        "settle_triple_span_deg": None if result.triple_span is None else math.degrees(result.triple_span),
-        "settle_point_limit_deg": limit_deg,
-        "settle_point_within_limit": None if sp_deg is None else abs(sp_deg) <= limit_deg,
-        "settled_within_6h": result.settle_time is not None and result.settle_time <= 6 * 3600.0,
-        "readings": [
-            {"t_h": float(t) / 3600.0, "error_deg": math.degrees(float(e))}
-            for t, e in zip(result.reading_times, result.readings, strict=True)
-        ],
-        "settle_point_readings": [
-            {"t_h": float(t) / 3600.0, "error_deg": math.degrees(float(e))}
-            for t, e in zip(result.settle_point_times, result.settle_point_readings, strict=True)
-        ],
-        "reason": "; ".join(reasons),
-    }
-    if output is not None:
-        zeros = np.zeros_like(run.t)
-        b_ns = run.b_ns if run.b_ns is not None else zeros
-        b_ew = run.b_ew if run.b_ew is not None else zeros
-        rows = np.column_stack([run.t, np.degrees(heading_error), run.x[1], run.x[2], run.x[3], b_ns, b_ew])
-        write_csv(output, SETTLE_COLUMNS, rows)
-    if plot is not None:
-        from .plots import plot_settling
-
-        title = (
-            f"{params.name}, {report['damping']} damping, φ = {math.degrees(latitude):g}°, switch-on error "
-        )
-        plot_settling(run.t, heading_error, result, plot, title=f"{title}{math.degrees(error0):g}°")
-    json.dump(report, sys.stdout, indent=2)
-    sys.stdout.write("\n")
     return 0
 
 
@@ -563,12 +368,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=0.0, help="white-noise M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--plot", default=None, help="write a PNG plot here")
-    p.add_argument(
-        "--valve",
-        choices=VALVE_MODES,
-        default="open",
-        help="oil valve: open | closed (frozen) | auto (closed in manoeuvres and 300 s after)",
-    )
+    from .cli_damping import add_settle_subcommand, add_valve_option
+
+    add_valve_option(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("montecarlo", help="variance growth under random M_z against (6.9)")
@@ -582,13 +384,4 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
     p.set_defaults(func=cmd_montecarlo)
 
-    p = sub.add_parser("settle", help="switch-on at rest: ISO 22090-1 settling time and settle-point error")
-    _add_compass_options(p)
-    p.add_argument("--initial-error-deg", type=float, required=True, help="heading error at switch-on [deg]")
-    p.add_argument("--duration", type=float, default=28800.0, help="simulated time [s] (8 h)")
-    p.add_argument("--output-interval", type=float, default=60.0, help="sample spacing [s]")
-    p.add_argument("--max-step", type=float, default=2.0, help="RK4 step [s]")
-    p.add_argument("--plot", default=None, help="PNG: heading error, the 0.7° band and the readings")
-    p.add_argument("--output", default=None, help="CSV of the heading error (t_s, heading_error_deg, ...)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing --plot / --output files")
-    p.set_defaults(func=cmd_settle)
+    add_settle_subcommand(sub)

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from gyrocompass_sim.cli import main
-from gyrocompass_sim.cli_core import DAMPED_COLUMNS, SETTLE_COLUMNS, SIMULATE_COLUMNS
+from gyrocompass_sim.cli_core import SIMULATE_COLUMNS
+from gyrocompass_sim.cli_damping import DAMPED_COLUMNS, SETTLE_COLUMNS
 from gyrocompass_sim.core import (
     Damping,
     damped_foundation,
