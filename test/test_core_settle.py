@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from gyrocompass_sim.core import (
     Damping,
+    LiveSettling,
     ParameterError,
     damped_foundation,
     iso_settling,
@@ -110,3 +111,36 @@ def test_linear_and_nonlinear_settle_times_agree_for_10_degrees():
     assert a.settle_time == b.settle_time == 3.5 * HOUR
     assert abs(a.envelope_settle_time - b.envelope_settle_time) <= 120.0
     assert abs(a.settle_point_error - b.settle_point_error) < math.radians(0.05)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    amplitude_deg=st.floats(0.0, 40.0),
+    decay_h=st.floats(0.3, 2.0),
+    period_h=st.floats(0.5, 2.5),
+    step_s=st.sampled_from([1.0, 7.0, 60.0, 300.0]),
+)
+def test_live_settling_agrees_with_the_batch_rule(amplitude_deg, decay_h, period_h, step_s):
+    """Streaming the samples one by one gives the batch result of iso_settling (readings and time)."""
+    t = np.arange(0.0, 8 * HOUR + 1, step_s)
+    error = (
+        np.radians(amplitude_deg)
+        * np.exp(-t / (decay_h * HOUR))
+        * np.cos(2 * math.pi * t / (period_h * HOUR))
+    )
+    live = LiveSettling()
+    for ti, ei in zip(t, error, strict=True):
+        live.update(float(ti), float(ei))
+    batch = iso_settling(t, error)
+    np.testing.assert_allclose(live.readings, batch.readings, rtol=0, atol=1e-12)
+    assert live.settle_time == batch.settle_time
+
+
+def test_live_settling_on_the_damped_compass_and_bad_time_order():
+    lat = math.radians(60)
+    run = switch_on(roitenberg1964(lat).with_damping(Damping()), lat, math.radians(30.0), 6 * HOUR, 60.0)
+    live = LiveSettling()
+    states = [live.update(float(ti), float(ei)) for ti, ei in zip(run.t, run.x[0], strict=True)]
+    assert live.settle_time == 4.0 * HOUR and states.index(True) == int(4.0 * HOUR / 60.0)
+    with pytest.raises(ParameterError, match="not after"):
+        live.update(float(run.t[-1]), 0.0)

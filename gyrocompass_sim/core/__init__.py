@@ -65,12 +65,13 @@ from .params import (
     roitenberg1964,
     space,
 )
-from .settle import SettlingResult, iso_settling, switch_on
+from .settle import LiveSettling, SettlingResult, iso_settling, switch_on
 
 __all__ = [
     "DampedFoundation",
     "Damping",
     "DampingConstants",
+    "LiveSettling",
     "Mode",
     "RandomTorqueCovariance",
     "SettlingResult",

@@ -160,3 +160,45 @@ def switch_on(
         max_step=max_step,
         initial_heading_error=initial_error,
     )
+
+
+class LiveSettling:
+    """The ISO 22090-1 §3.10 rule measured live (a node's diagnostics): feed (t, heading error) samples in
+    time order; a reading is taken every ``reading_interval`` from the first sample (linear interpolation
+    between the samples around each reading time), and :attr:`settled` turns True at the third reading of
+    the first triple within ``band``. Same rule as :func:`iso_settling` on the whole series.
+    """
+
+    def __init__(self, band: float = ISO_BAND, reading_interval: float = ISO_READING_INTERVAL) -> None:
+        self.band = check_range("band", band, 0.0, None, low_open=True, unit=" rad")
+        self.interval = check_range("reading_interval", reading_interval, 0.0, None, low_open=True, unit=" s")
+        self.start: float | None = None
+        self.readings: list[float] = []
+        self.settle_time: float | None = None
+        self._last: tuple[float, float] | None = None
+
+    @property
+    def settled(self) -> bool:
+        """True once three successive readings lie within the band."""
+        return self.settle_time is not None
+
+    def update(self, t: float, heading_error: float) -> bool:
+        """Add a sample at time t [s] with heading error [rad]; returns :attr:`settled`."""
+        if self._last is not None and t <= self._last[0]:
+            raise ParameterError(f"t = {t!r} s is not after the previous sample {self._last[0]!r} s")
+        if self._last is not None:  # unwrap against the previous sample
+            heading_error = self._last[1] + math.remainder(heading_error - self._last[1], 2 * math.pi)
+        if self.start is None:
+            self.start = t
+            self.readings.append(heading_error)
+        else:
+            assert self._last is not None
+            t0, e0 = self._last
+            while self.start + len(self.readings) * self.interval <= t:
+                at = self.start + len(self.readings) * self.interval
+                self.readings.append(e0 + (heading_error - e0) * (at - t0) / (t - t0))
+                last3 = self.readings[-3:]
+                if self.settle_time is None and len(last3) == 3 and max(last3) - min(last3) <= self.band:
+                    self.settle_time = at - self.start
+        self._last = (t, heading_error)
+        return self.settled
