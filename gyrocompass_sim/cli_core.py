@@ -1,4 +1,4 @@
-"""Subcommands over the physics core: ``theory``, ``simulate``, ``montecarlo``.
+"""Subcommands over the physics core: ``theory``, ``simulate``, ``montecarlo``, ``settle``.
 
 Degrees on the command line (flags ending ``-deg``), SI elsewhere; CSV angles in radians unless the
 column ends in ``_deg``.
@@ -80,6 +80,9 @@ def _add_compass_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--angular-momentum", type=float, default=None, help="override 2B [N·m·s]")
     parser.add_argument("--spring-constant", type=float, default=None, help="override κ [N·m]")
     parser.add_argument("--pendulous-moment", type=float, default=None, help="override lP [N·m]")
+    from .cli_damping import add_damping_options  # DAMPING.md
+
+    add_damping_options(parser)
 
 
 def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, float]:
@@ -118,6 +121,10 @@ def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, floa
             )
     else:
         params = resolve(args.compass, math.radians(design_deg), epsilon=epsilon)
+    if hasattr(args, "damping"):
+        from .cli_damping import damping_from_args
+
+        params = params.with_damping(damping_from_args(args, params, math.radians(design_deg)))
     latitude = params.check_latitude(math.radians(latitude_deg), "--latitude-deg")
     return params, latitude
 
@@ -130,7 +137,10 @@ def cmd_theory(args: argparse.Namespace) -> int:
     motion = MotionInput(latitude, speed * math.sin(course), speed * math.cos(course))
     eq = equilibrium(motion, params)
     ff = fixed_foundation(latitude, params)
-    omega1_approx, omega2_approx = ff.approximate_frequencies()
+    omega1_approx, omega2_approx, approximation = ff.approximation()
+    null_reasons: dict[str, str] = {}
+    if omega1_approx is None:
+        null_reasons["omega1_approx_rad_s"] = null_reasons["omega2_approx_rad_s"] = approximation
     nu = params.earth.schuler_frequency
     result = {
         "compass": params.name,
@@ -149,6 +159,7 @@ def cmd_theory(args: argparse.Namespace) -> int:
         "omega2_rad_s": ff.omega2,
         "omega1_approx_rad_s": omega1_approx,
         "omega2_approx_rad_s": omega2_approx,
+        "omega_approx_equation": approximation if omega1_approx is not None else None,
         "period1_min": ff.period1 / 60.0,
         "period2_min": ff.period2 / 60.0,
         "schuler_period_min": 2 * math.pi / nu / 60.0,
@@ -156,6 +167,20 @@ def cmd_theory(args: argparse.Namespace) -> int:
         "spring_constant_Nm": params.spring_constant,
         "pendulous_moment_Nm": params.pendulous_moment,
     }
+    if omega1_approx is None:
+        null_reasons["omega_approx_equation"] = approximation
+    if params.damping is not None:
+        from .cli_damping import damped_theory
+
+        result.update(damped_theory(latitude, params, null_reasons))
+    else:
+        result["damping"] = "none"
+    for key, value in result.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            result[key] = None
+            null_reasons.setdefault(key, "not finite")
+    if null_reasons:
+        result["null_reasons"] = null_reasons
     json.dump(result, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0
@@ -212,7 +237,14 @@ def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> No
 
 
 def simulation_rows(result: SimulationResult) -> np.ndarray:
-    """The rows of the ``simulate`` CSV (:data:`SIMULATE_COLUMNS`) for a result."""
+    """The rows of the ``simulate`` CSV: :data:`SIMULATE_COLUMNS`, then :data:`DAMPED_COLUMNS` if damped."""
+    if result.b_ns is not None and result.b_ew is not None and result.valve_open is not None:
+        damped = np.column_stack([result.b_ns, result.b_ew, result.valve_open.astype(float)])
+        return np.column_stack([_undamped_rows(result), damped])
+    return _undamped_rows(result)
+
+
+def _undamped_rows(result: SimulationResult) -> np.ndarray:
     return np.column_stack(
         [
             result.t,
@@ -241,6 +273,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
+    from .core.damping import Valve
+
     result = simulate(
         params,
         scenario,
@@ -254,9 +288,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         seed=args.seed,
         method=args.method,
         max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
+        valve=Valve(args.valve),
     )
     rows = simulation_rows(result)
-    write_csv(args.output, SIMULATE_COLUMNS, rows)
+    from .cli_damping import DAMPED_COLUMNS
+
+    header = SIMULATE_COLUMNS + (DAMPED_COLUMNS if params.damping is not None else ())
+    write_csv(args.output, header, rows)
     if args.plot:
         from .plots import plot_simulation
 
@@ -286,13 +324,18 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             step=step,
             progress=progress.update,
         )
-    theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
+    if params.damping is not None:  # (D.9): P(t) of the Jacobian at the damped settled state
+        from .core import random_torque_covariance
+
+        theory = random_torque_covariance(latitude, params, psd).variances(result.t)[:4]
+    else:
+        theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
     write_csv(args.output, MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
     return 0
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
-    """Register ``theory``, ``simulate`` and ``montecarlo``."""
+    """Register ``theory``, ``simulate``, ``montecarlo`` and ``settle``."""
     p = sub.add_parser("theory", help="equilibrium and natural frequencies as JSON")
     _add_compass_options(p)
     p.add_argument("--speed", type=float, default=0.0, help="ship speed over ground [m/s]")
@@ -346,6 +389,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=0.0, help="white-noise M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--plot", default=None, help="write a PNG plot here")
+    from .cli_damping import add_settle_subcommand, add_valve_option
+
+    add_valve_option(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("montecarlo", help="variance growth under random M_z against (6.9)")
@@ -358,3 +404,5 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
     p.set_defaults(func=cmd_montecarlo)
+
+    add_settle_subcommand(sub)
