@@ -26,7 +26,7 @@ from .damping import (
     valve_open_at,
     valve_schedule,
 )
-from .dynamics import ModelConstants, Trig, frame_and_acceleration, frame_of, rates_from_frame
+from .dynamics import ModelConstants, Number, Trig, frame_and_acceleration, frame_of, rates_from_frame
 from .equilibrium import equilibrium, steady_start, velocity_deviation, wrap_angle, zero_start
 from .linear import reference_motion, variational_rates
 from .motion import MotionInput, Scenario
@@ -44,7 +44,7 @@ def check_torque_psd(torque_psd: Sequence[float]) -> tuple[float, float, float, 
         raise ParameterError(f"torque_psd = {list(torque_psd)!r} must have 4 entries {MOMENT_AXES}")
     for axis, value in zip(MOMENT_AXES, values, strict=True):
         check_range(f"torque_psd[{axis}]", value, 0.0, None, unit=" N^2*m^2*s")
-    return values  # type: ignore[return-value]
+    return values[0], values[1], values[2], values[3]
 
 
 class RealTimeStepper:
@@ -137,22 +137,28 @@ class RealTimeStepper:
         return y
 
     def _draw(self, h: float) -> tuple[float, float, float, float]:
-        normals = self.rng.standard_normal(4)
-        return tuple(math.sqrt(s / h) * n for s, n in zip(self.torque_psd, normals, strict=True))  # type: ignore[return-value]
+        n = self.rng.standard_normal(4)
+        s = self.torque_psd
+        return (
+            math.sqrt(s[0] / h) * n[0],
+            math.sqrt(s[1] / h) * n[1],
+            math.sqrt(s[2] / h) * n[2],
+            math.sqrt(s[3] / h) * n[3],
+        )
 
 
 def rk4_step(
-    a: float,
-    b: float,
-    g: float,
-    d: float,
+    a: Number,
+    b: Number,
+    g: Number,
+    d: Number,
     h: float,
-    frame: tuple[float, float, float, float, float, float],
+    frame: tuple[Number, Number, Number, Number, Number, Number],
     constants: ModelConstants,
-    moments: tuple[float, float, float, float],
+    moments: tuple[Number, Number, Number, Number],
     sin: Trig = math.sin,
     cos: Trig = math.cos,
-) -> State:
+) -> tuple[Number, Number, Number, Number]:
     """One classical RK4 step of (1.25) with frame and moments held over the step (floats, or numpy
     arrays of trajectories with ``sin=np.sin, cos=np.cos``)."""
     k1 = rates_from_frame(a, b, g, d, frame, constants, moments, sin, cos)
@@ -638,12 +644,14 @@ def monte_carlo(
             moments = [zeros, zeros, zeros, zeros]
             for axis in active:
                 moments[axis] = math.sqrt(psd[axis] / h) * rng.standard_normal(runs)
-            m = tuple(moments)
+            m = (moments[0], moments[1], moments[2], moments[3])
             if damped:
                 trig = (np.sin, np.cos, np.arcsin, np.sqrt)
-                state = list(rk4_step6(state, h, frame, constants, dc, valve_value, m, *trig))  # type: ignore[arg-type]
+                state = list(rk4_step6(state, h, frame, constants, dc, valve_value, m, *trig))
             else:
-                state = list(rk4_step(*state, h, frame, constants, m, np.sin, np.cos))
+                state = list(
+                    rk4_step(state[0], state[1], state[2], state[3], h, frame, constants, m, np.sin, np.cos)
+                )
         x1 = np.remainder(state[0] - eq.alpha_star + np.pi, 2 * np.pi) - np.pi
         devs = (x1, state[1], state[2], state[3] - eq.delta_star)
         for j in range(4):

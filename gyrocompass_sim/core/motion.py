@@ -225,7 +225,7 @@ class LegSequence:
 
     def breakpoints(self, t_end: float) -> list[float]:
         """Starts of legs and ends of the ramps inside (0, t_end)."""
-        times = set()
+        times: set[float] = set()
         for s in self._segments:
             times.update((s.t0, s.speed_t1, s.course_t1))
         return sorted(t for t in times if 0.0 < t < t_end)
