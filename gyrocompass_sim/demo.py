@@ -133,7 +133,7 @@ def run_live(output_dir: Path, speedup: float = 100.0, timeout_s: float = 240.0)
         [
             str(bin_dir / "gyrocompass_node"), "--ros-args",
             "-p", "use_sim_time:=true", "-p", "start:=zero", "-p", "design_latitude_deg:=60.0",
-            "-p", "publish_true_heading:=false", "-p", "rate_hz:=10.0",
+            "-p", "publish_true_heading:=false", "-p", "rate_hz:=10.0", "-p", "damping:=none",
         ],
         **common,
     )  # fmt: skip

@@ -40,6 +40,7 @@ NODE_PARAMS = {
     "rate_hz": 2.0,
     "publish_true_heading": False,
     "output_time": "state",
+    "damping": "none",
 }
 
 

@@ -135,7 +135,9 @@ def errors(rows):
 
 
 def test_late_and_dropped_inputs_give_outputs_right_or_flagged():
-    pipe = CompassPipeline(PipelineConfig(output_time="state", start="zero", publish_true_heading=False))
+    pipe = CompassPipeline(
+        PipelineConfig(output_time="state", damping="none", start="zero", publish_true_heading=False)
+    )
     rows, lateness, dropped, widest = deliver(pipe)
     # The measured conditions are there: samples up to 4.9 s late (beyond input_timeout_s = 2 s, the
     # old trigger, and beyond the 2.5 s delay), dropped by the full queue, ticks up to 3.2 s apart.
@@ -172,7 +174,7 @@ def test_late_and_dropped_inputs_give_outputs_right_or_flagged():
 def test_on_time_delivery_of_the_same_scenario_is_all_right_and_unflagged():
     """The same run without the overload: nothing flagged, the same tolerances hold (the baseline)."""
     rows, lateness, dropped, _ = deliver(
-        CompassPipeline(PipelineConfig(output_time="state", start="zero")), late=False
+        CompassPipeline(PipelineConfig(output_time="state", damping="none", start="zero")), late=False
     )
     assert lateness == 0.0 and dropped == 0
     d_heading, d_alpha_star, d_x1, _ = errors(rows)
@@ -187,7 +189,7 @@ def test_stamps_in_another_time_base_are_mapped_not_mistaken_for_late():
     compass is exactly the on-time one: same stamps (node clock), same values, nothing flagged."""
 
     def run(stamp_offset_ns):
-        pipe, rows = CompassPipeline(PipelineConfig(output_time="state")), []
+        pipe, rows = CompassPipeline(PipelineConfig(output_time="state", damping="none")), []
         for k in range(601):
             now = T0 + k * NS // 10
             v = SCENARIO.velocity(k / 10)

@@ -77,7 +77,8 @@ def start_node(tmp_path, bag):
     params.write_text(
         "gyrocompass_node:\n  ros__parameters:\n"
         f"    use_sim_time: true\n    rate_hz: 10.0\n    input_timeout_s: 5.0\n    bag_path: '{bag}'\n"
-        "    output_time: state\n"  # the driver waits for the outputs of the state time of its last tick
+        # the driver waits for the outputs of the state time of its last tick; the paper's compass
+        "    output_time: state\n    damping: none\n"
     )
     log = open(tmp_path / "node.log", "w")  # closed by Driver.close
     process = subprocess.Popen(

@@ -60,6 +60,7 @@ class Harness:
 
     def __init__(self, context, **params):
         params.setdefault("output_time", "state")  # these tests check the state-time stamping
+        params.setdefault("damping", "none")  # against the paper's undamped theory
         overrides = [Parameter("use_sim_time", value=True)] + [
             Parameter(k, value=v) for k, v in params.items()
         ]

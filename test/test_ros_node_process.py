@@ -84,6 +84,7 @@ def test_process_with_parameter_file_drives_and_sends_nmea(context, tmp_path):
         "gyrocompass_node:\n"
         "  ros__parameters:\n"
         "    rate_hz: 20\n"  # an integer for a float parameter
+        "    damping: none\n"
         "    frame_id: gyro_proc\n"
         "    input_timeout_s: 1.0\n"
         f"    nmea_udp: '127.0.0.1:{port}'\n"

@@ -137,7 +137,7 @@ def sample(result, t):
 @pytest.mark.parametrize("correction", ["auto", "off"])
 def test_steady_course_heading_alpha_star_yaw_and_covariance_match_core(course_deg, correction):
     course, speed = math.radians(course_deg), 10.0
-    pipe = CompassPipeline(PipelineConfig(output_time="state", correction=correction))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none", correction=correction))
     outputs = run_scenario(pipe, SteadyCourse(speed, course), 20.0)
     headings, devs, trues = (
         topic(outputs, TOPIC_HEADING),
@@ -213,7 +213,7 @@ def test_heading_covariance_includes_random_torque_variance_of_6_9():
 
     def run(seed):
         pipe = CompassPipeline(
-            PipelineConfig(output_time="state", torque_psd=(0.0, 0.0, s_mz, 0.0), seed=seed)
+            PipelineConfig(output_time="state", damping="none", torque_psd=(0.0, 0.0, s_mz, 0.0), seed=seed)
         )
         return topic(run_scenario(pipe, SteadyCourse(10.0, math.pi / 2), 60.0), TOPIC_HEADING)
 
@@ -256,7 +256,7 @@ def test_circulation_matches_offline_simulation():
     to 0.3°, and x1 (which integrates the motion) by < 1.5' at any time.
     """
     scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=30.0)
-    pipe = CompassPipeline(PipelineConfig(output_time="state"))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none"))
     outputs = run_scenario(pipe, scenario, 600.0, tick_hz=2)
     ref, d_heading, d_x1, d_as, away = _compare_with_simulate(outputs, scenario, [30.0], 600.0)
     assert np.abs(ref.x[0]).max() > 10 * ARCMIN  # a non-trivial ballistic deviation to compare
@@ -286,7 +286,7 @@ def test_start_in_a_turn_at_1hz_matches_simulate_from_the_same_state_time(start)
     of each 1 s step adds ~1e-6 rad. 3e-5 is ~2.5x the measured difference and 1/15 of the old error.
     """
     w, v, psi0, duration = 0.01745, 15.0, math.pi / 2, 1200.0
-    pipe = CompassPipeline(PipelineConfig(output_time="state", start=start))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none", start=start))
     outputs = run_scenario(pipe, Circulation(v, psi0, w, start_time=0.0), duration, sample_hz=1, tick_hz=1)
     devs = topic(outputs, TOPIC_DEVIATION)
     t_first = first_state_s(1)
@@ -319,7 +319,9 @@ def test_start_heading_error_gives_the_free_oscillation_at_rest(start):
     after 30 min): tolerance 1e-5 rad, 0.1 % of the 8.7e-3 rad amplitude.
     """
     offset = math.radians(0.5)
-    pipe = CompassPipeline(PipelineConfig(output_time="state", start=start, start_heading_error_deg=0.5))
+    pipe = CompassPipeline(
+        PipelineConfig(output_time="state", damping="none", start=start, start_heading_error_deg=0.5)
+    )
     outputs = run_scenario(pipe, SteadyCourse(0.0, 0.0), 1200.0, sample_hz=2, tick_hz=2)
     devs = topic(outputs, TOPIC_DEVIATION)
     ts = stamps_s(devs)
@@ -347,9 +349,11 @@ def test_start_heading_error_gives_the_free_oscillation_at_rest(start):
 
 def test_odom_source_gives_the_same_compass_as_vel():
     scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=10.0)
-    by_vel = run_scenario(CompassPipeline(PipelineConfig(output_time="state")), scenario, 60.0, tick_hz=5)
+    by_vel = run_scenario(
+        CompassPipeline(PipelineConfig(output_time="state", damping="none")), scenario, 60.0, tick_hz=5
+    )
     by_odom = run_scenario(
-        CompassPipeline(PipelineConfig(output_time="state", velocity_source="odom")),
+        CompassPipeline(PipelineConfig(output_time="state", damping="none", velocity_source="odom")),
         scenario,
         60.0,
         tick_hz=5,
@@ -376,7 +380,11 @@ def test_odom_source_gives_the_same_compass_as_vel():
 def test_manual_correction_uses_the_typed_speed_and_latitude():
     speed, course = 10.0, math.radians(30.0)
     cfg = PipelineConfig(
-        output_time="state", correction="manual", manual_speed_mps=8.0, manual_latitude_deg=50.0
+        output_time="state",
+        damping="none",
+        correction="manual",
+        manual_speed_mps=8.0,
+        manual_latitude_deg=50.0,
     )
     outputs = run_scenario(CompassPipeline(cfg), SteadyCourse(speed, course), 5.0)
     msg, dev = topic(outputs, TOPIC_HEADING)[-1], topic(outputs, TOPIC_DEVIATION)[-1]
@@ -449,7 +457,7 @@ def test_estimator_refuses_nan_drops_out_of_order_and_resets_on_jump_back():
 def test_non_finite_fields_are_rejected_and_never_used(bad):
     source, a, b, reason = bad
     odom = source == "odom"
-    cfg = PipelineConfig(output_time="state", velocity_source="odom" if odom else "vel")
+    cfg = PipelineConfig(output_time="state", damping="none", velocity_source="odom" if odom else "vel")
     clean, dirty = CompassPipeline(cfg), CompassPipeline(cfg)
     course, speed = math.radians(30.0), 10.0
     ve, vn = speed * math.sin(course), speed * math.cos(course)
@@ -488,7 +496,7 @@ def test_non_finite_fields_are_rejected_and_never_used(bad):
 
 
 def test_fix_without_status_is_invalid_until_a_valid_fix():
-    pipe = CompassPipeline(PipelineConfig(output_time="state"))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none"))
     for k in range(30):
         t = T0 + k * NS // 10
         msg = fix_message(t, LAT, status=-1)
@@ -522,7 +530,7 @@ def test_fix_without_status_is_invalid_until_a_valid_fix():
 
 
 def test_latitude_beyond_the_limit_is_rejected_and_the_last_valid_one_kept():
-    clean, dirty = CompassPipeline(PipelineConfig(output_time="state")), CompassPipeline()
+    clean, dirty = CompassPipeline(PipelineConfig(output_time="state", damping="none")), CompassPipeline()
     for k in range(60):
         t = T0 + k * NS // 10
         for pipe in (clean, dirty):
@@ -540,7 +548,7 @@ def test_latitude_beyond_the_limit_is_rejected_and_the_last_valid_one_kept():
 
 
 def test_stamps_jumping_back_reset_the_estimator_and_the_node_keeps_running():
-    pipe = CompassPipeline(PipelineConfig(output_time="state", input_timeout_s=5.0))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none", input_timeout_s=5.0))
     headings = []
     for k in range(400):
         t = T0 + k * NS // 10
@@ -556,7 +564,7 @@ def test_stamps_jumping_back_reset_the_estimator_and_the_node_keeps_running():
 
 
 def test_clock_jumping_back_resets_and_integration_continues():
-    pipe = CompassPipeline(PipelineConfig(output_time="state"))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none"))
     steady = steady_start(MotionInput(LAT, 10.0, 0.0), PARAMS)
     for k in range(100):
         t = T0 + k * NS // 10
@@ -584,7 +592,7 @@ def _deliver(scenario, seconds, burst_every, copies, latency_s):
     """Samples at 10 Hz (fixed latitude), delivered every ``burst_every`` ticks, each ``copies`` times;
     returns (stamp [s], heading, x1) of every output."""
     pipe, rows, pending = (
-        CompassPipeline(PipelineConfig(output_time="state", input_latency_s=latency_s)),
+        CompassPipeline(PipelineConfig(output_time="state", damping="none", input_latency_s=latency_s)),
         [],
         [],
     )
@@ -632,7 +640,7 @@ def test_duplicates_and_bursts_are_harmless():
 
 def test_gap_longer_than_the_window_refills_the_estimator_and_recovers():
     scenario = Circulation(15.0, math.pi / 2, 0.01745, start_time=5.0)
-    cfg = PipelineConfig(output_time="state", input_timeout_s=10.0)
+    cfg = PipelineConfig(output_time="state", damping="none", input_timeout_s=10.0)
     clean, gappy = CompassPipeline(cfg), CompassPipeline(cfg)
     states, n_out = [], 0
     for k in range(1201):
@@ -657,7 +665,7 @@ def test_gap_longer_than_the_window_refills_the_estimator_and_recovers():
 def test_stale_inputs_keep_integrating_on_the_last_valid_motion_and_flag_it():
     course, speed = math.radians(30.0), 10.0
     ve, vn = speed * math.sin(course), speed * math.cos(course)
-    pipe = CompassPipeline(PipelineConfig(output_time="state", input_timeout_s=2.0))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none", input_timeout_s=2.0))
     for k in range(201):
         t = T0 + k * NS // 10
         feed(pipe, t, LAT, ve, vn)
@@ -729,8 +737,8 @@ def test_parameters_are_rejected_with_name_value_and_range():
         PipelineConfig.from_mapping({"rate": 10.0})
     with pytest.raises(ParameterError):
         CompassPipeline(
-            PipelineConfig(output_time="state", compass="space", design_latitude_deg=60.0)
-        ).configure(PipelineConfig(output_time="state", compass="no_such"))
+            PipelineConfig(output_time="state", damping="none", compass="space", design_latitude_deg=60.0)
+        ).configure(PipelineConfig(output_time="state", damping="none", compass="no_such"))
 
 
 def test_node_parameter_defaults_equal_the_pipeline_config_defaults():
@@ -775,7 +783,7 @@ def test_changing_the_fit_window_while_running_flags_until_it_refills_and_never_
     10 s timeout): the compass keeps integrating on the last velocity (it used to raise AssertionError
     out of tick: the held velocity was cleared with the estimator), flagged as not supported, and is
     supported again once the new 6 s window has samples on both sides of the state time."""
-    pipe = CompassPipeline(PipelineConfig(output_time="state", input_timeout_s=10.0))
+    pipe = CompassPipeline(PipelineConfig(output_time="state", damping="none", input_timeout_s=10.0))
     for k in range(100):
         t = T0 + k * NS // 10
         feed(pipe, t, LAT, 10.0, 0.0)

@@ -103,6 +103,7 @@ def test_coarse_clock_gives_every_grid_tick_equal_to_the_pipeline_on_the_grid(co
             Parameter("use_sim_time", value=True),
             Parameter("rate_hz", value=10.0),
             Parameter("output_time", value="state"),
+            Parameter("damping", value="none"),
         ],
     )
     driver = rclpy.create_node("grid_driver", context=context)
@@ -124,7 +125,7 @@ def test_coarse_clock_gives_every_grid_tick_equal_to_the_pipeline_on_the_grid(co
             assert time.monotonic() < deadline, f"{what} not met before the deadline"
             executor.spin_once(timeout_sec=0.02)
 
-    reference = CompassPipeline(PipelineConfig(output_time="state", rate_hz=10.0))
+    reference = CompassPipeline(PipelineConfig(output_time="state", damping="none", rate_hz=10.0))
     expected = []  # (stamp, ...) of every output the reference pipeline gives
     ship = Ship()
 

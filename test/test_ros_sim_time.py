@@ -73,6 +73,7 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
     params_file.write_text(
         "gyrocompass_node:\n  ros__parameters:\n"
         "    use_sim_time: true\n    input_timeout_s: 5.0\n    rate_hz: 10.0\n    input_latency_s: 1.0\n"
+        "    damping: none\n"
     )
     env = {**os.environ, **ROS_ENV}
     compass_log = open(tmp_path / "compass.log", "w")  # closed in the finally block

@@ -80,7 +80,11 @@ def run(
     latitude = math.radians(latitude_deg)
     params = resolve("roitenberg1964", math.radians(60.0))
     config = PipelineConfig(
-        correction="off", output_time=output_time, start="steady", input_timeout_s=max(2.0, 2.5 / rate_hz)
+        correction="off",
+        output_time=output_time,
+        start="steady",
+        damping="none",
+        input_timeout_s=max(2.0, 2.5 / rate_hz),
     )
     sensor = CompassSensor(config)
     track = ShipTrack(scenario, latitude, 0.0, EarthConstants().radius)

@@ -37,13 +37,21 @@ from ..core import (
     simulate,
     velocity_deviation,
 )
-from ..core.params import CompassParameters
+from ..core.damping import Valve
+from ..core.params import CompassParameters, Damping
 from ..core.recorded import RecordedMotion
 from ..rosmsg.contract import (
+    DAMPING_KEYS,
     FLAGGED_VARIANCE,
     KEY_BETA,
     KEY_COMPASS,
     KEY_CORRECTION,
+    KEY_DAMPING,
+    KEY_DAMPING_DRIVER,
+    KEY_DAMPING_K_EW,
+    KEY_DAMPING_K_NS,
+    KEY_DAMPING_K_T,
+    KEY_DAMPING_TAU,
     KEY_DELTA,
     KEY_DELTA_STAR,
     KEY_EPSILON,
@@ -51,6 +59,7 @@ from ..rosmsg.contract import (
     KEY_OUTPUT_TIME,
     KEY_START,
     KEY_STARTED_AT,
+    KEY_VALVE,
     MESSAGE_TYPES,
     STATE_KEYS,
     TOPIC_DEVIATION,
@@ -163,7 +172,16 @@ def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VE
             values = diagnostics_values(msg)
             if values is None or KEY_BETA not in values:
                 continue
-            for key in (KEY_COMPASS, KEY_EPSILON, KEY_START, KEY_STARTED_AT, KEY_CORRECTION, KEY_OUTPUT_TIME):
+            for key in (
+                KEY_COMPASS,
+                KEY_EPSILON,
+                KEY_START,
+                KEY_STARTED_AT,
+                KEY_CORRECTION,
+                KEY_OUTPUT_TIME,
+                KEY_VALVE,
+                *DAMPING_KEYS,
+            ):
                 if key in values:
                     meta[key] = values[key]
             diag_rows.append((stamp_s(msg), values))
@@ -199,7 +217,24 @@ def compass_of(recording: Recording, compass: str | None = None) -> CompassParam
     """The compass the node ran: name and ε from its diagnostics, unless ``compass`` is given."""
     name = compass or recording.meta.get(KEY_COMPASS, "roitenberg1964")
     epsilon = recording.meta.get(KEY_EPSILON)
-    return resolve(name, math.radians(60.0), epsilon=math.radians(float(epsilon)) if epsilon else None)
+    params = resolve(name, math.radians(60.0), epsilon=math.radians(float(epsilon)) if epsilon else None)
+    if compass is None:
+        params = params.with_damping(recorded_damping(recording))
+    return params
+
+
+def recorded_damping(recording: Recording) -> Damping | None:
+    """The damping of the diagnostics (None: undamped, or a recording from before damping existed)."""
+    meta = recording.meta
+    if meta.get(KEY_DAMPING, "none") == "none":
+        return None
+    return Damping(
+        k_ns=float(meta[KEY_DAMPING_K_NS]),
+        k_ew=float(meta[KEY_DAMPING_K_EW]),
+        tau=float(meta[KEY_DAMPING_TAU]),
+        k_t=float(meta[KEY_DAMPING_K_T]),
+        driver=meta[KEY_DAMPING_DRIVER],
+    )
 
 
 @dataclass
@@ -305,6 +340,7 @@ def resimulate(rec: Recording, params: CompassParameters, model: str) -> tuple[n
         method="adaptive",
         rtol=1e-9,
         atol=1e-12,
+        valve=None if params.damping is None else Valve(rec.meta.get(KEY_VALVE, "open")),
     )
     return result.t + t0, np.interp(rec.dev_t, result.t + t0, result.x[0])
 

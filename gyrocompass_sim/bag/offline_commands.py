@@ -104,6 +104,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     }
     compass = _node_parameters(args.params_file, _compass_overrides(args))
     compass.setdefault("publish_true_heading", False)
+    compass.setdefault("damping", "none")  # generate makes the paper's (undamped) sample bags
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     rate = check_range("--input-rate-hz", args.input_rate_hz, 0.0, 1000.0, low_open=True, unit=" Hz")
     try:

@@ -289,6 +289,26 @@ KEY_STATE_TIME = "state_time_s"
 KEY_OUTPUT_AGE_MAX = "output_age_max_s"
 """Node: the largest clock − stamp of an output when it was published [s] (0 in real time; under sim time up
 to one /clock step, the grid points of a step being published when the step arrives)."""
+KEY_DAMPING = "damping"
+KEY_DAMPING_K_NS = "damping_k_ns"
+KEY_DAMPING_K_EW = "damping_k_ew"
+KEY_DAMPING_TAU = "damping_tau_s"
+KEY_DAMPING_K_T = "damping_k_t"
+KEY_DAMPING_DRIVER = "damping_driver"
+DAMPING_KEYS = (
+    KEY_DAMPING,
+    KEY_DAMPING_K_NS,
+    KEY_DAMPING_K_EW,
+    KEY_DAMPING_TAU,
+    KEY_DAMPING_K_T,
+    KEY_DAMPING_DRIVER,
+)
+"""The damping the compass ran with (compare rebuilds the compass from them)."""
+KEY_VALVE = "valve"
+KEY_VALVE_OPEN = "valve_open"
+KEY_SETTLED = "settled"
+KEY_B_NS = "b_ns_rad"
+KEY_B_EW = "b_ew_rad"
 KEY_ALPHA = "alpha_rad"
 KEY_BETA = "beta_rad"
 KEY_GAMMA = "gamma_rad"
@@ -340,6 +360,14 @@ def sensor_key_values(status: SensorStatus) -> dict[str, str]:
         f"rejected_{source}": str(status.rejected_velocity),
         "integration_time_s": f"{status.integration_time_s:.3f}",
         KEY_STARTED_AT: "never" if status.started_at_s is None else f"{status.started_at_s:.9f}",
+        KEY_DAMPING: status.damping,
+        KEY_DAMPING_K_NS: f"{status.damping_k_ns:.9g}",
+        KEY_DAMPING_K_EW: f"{status.damping_k_ew:.9g}",
+        KEY_DAMPING_TAU: f"{status.damping_tau_s:.9g}",
+        KEY_DAMPING_K_T: f"{status.damping_k_t:.9g}",
+        KEY_DAMPING_DRIVER: status.damping_driver or "none",
+        KEY_VALVE: status.valve,
+        "settle_time_s": "never" if status.settle_time_s is None else f"{status.settle_time_s:.1f}",
     }
     out = status.output
     if out is not None:
@@ -357,6 +385,10 @@ def sensor_key_values(status: SensorStatus) -> dict[str, str]:
                 KEY_ALPHA_STAR: f"{out.alpha_star:.9e}",
                 KEY_BALLISTIC: f"{out.x1:.9e}",
                 "latitude_deg": f"{math.degrees(out.latitude):.6f}",
+                KEY_VALVE_OPEN: str(out.valve_open).lower(),
+                KEY_SETTLED: str(out.settled).lower(),
+                KEY_B_NS: f"{out.b_ns:.9e}",
+                KEY_B_EW: f"{out.b_ew:.9e}",
             }
         )
     return values

@@ -77,6 +77,7 @@ from typing import Any
 import numpy as np
 
 from ..core import (
+    CompassParameters,
     MotionInput,
     NoEquilibriumError,
     ParameterError,
@@ -90,7 +91,17 @@ from ..core import (
     wrap_angle,
     zero_start,
 )
+from ..core.damping import (
+    DampingConstants,
+    Valve,
+    ValveController,
+    damped_rates,
+    damped_rates_from_frame,
+    damped_steady_state,
+    resize_state,
+)
 from ..core.dynamics import ModelConstants, frame_of, rates, rates_from_frame
+from ..core.settle import LiveSettling
 from .accel import AccelerationEstimator, VelocityEstimate
 from .config import PHYSICS_FIELDS, PipelineConfig
 from .samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, NS, TWO_PI, FixSample, HeadingHistory, VelSample
@@ -133,6 +144,19 @@ LEVELS = {
 """The severity of each state (the contract maps it onto diagnostic_msgs levels)."""
 
 
+def _rates(
+    y: list[float],
+    frame: tuple[float, float, float, float, float, float],
+    constants: ModelConstants,
+    dc: DampingConstants | None,
+    valve: float,
+) -> tuple[float, ...]:
+    """The rates of a 4-state (1.25) or a 6-state damped compass (D.1)–(D.4) for a frame."""
+    if dc is None:
+        return rates_from_frame(y[0], y[1], y[2], y[3], frame, constants)
+    return tuple(damped_rates_from_frame(y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, valve))
+
+
 def _fix_stamp(fix: FixSample) -> int:
     return fix.stamp_ns
 
@@ -152,7 +176,10 @@ class HeadingOutput:
     x1 = α − α*; total_deviation = published − true (wrapped); correction: the correction applied [rad];
     supported: the inputs support this output (see the module docstring; else variance is unknown);
     state_time_ns: the time of the integrated state behind it (= stamp_ns with ``output_time: state``;
-    ``stamp_ns`` − output delay with ``present``, the values then predicted to the stamp).
+    ``stamp_ns`` − output delay with ``present``, the values then predicted to the stamp);
+    b_ns, b_ew: the oil levels of a damped compass [rad] (0 undamped); valve_open: the oil valve;
+    settled: settled by the ISO 22090-1 rule on x1 (readings every 30 min since the start; a damped compass
+    only, see :class:`~gyrocompass_sim.core.settle.LiveSettling`).
     """
 
     stamp_ns: int
@@ -175,6 +202,10 @@ class HeadingOutput:
     state: str
     supported: bool = True
     state_time_ns: int = 0
+    b_ns: float = 0.0
+    b_ew: float = 0.0
+    valve_open: bool = True
+    settled: bool = False
 
 
 @dataclass(frozen=True)
@@ -221,6 +252,14 @@ class SensorStatus:
     rejected_velocity: int
     integration_time_s: float
     started_at_s: float | None
+    damping: str
+    damping_k_ns: float
+    damping_k_ew: float
+    damping_tau_s: float
+    damping_k_t: float
+    damping_driver: str
+    valve: str
+    settle_time_s: float | None
     output: HeadingOutput | None
 
 
@@ -300,6 +339,8 @@ class CompassSensor:
         self._last_event = ""
         self._last_event_ns: int | None = None
         self._ff_cache: tuple[float, Any] | None = None
+        self._settling = LiveSettling()
+        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
 
     # -- configuration -------------------------------------------------------------------------
     @staticmethod
@@ -321,13 +362,22 @@ class CompassSensor:
         old = self.config
         params = config.compass_parameters()  # raises before anything changes
         self.config = config
-        if any(getattr(old, f) != getattr(config, f) for f in PHYSICS_FIELDS) or params != self.params:
+        restart = any(getattr(old, f) != getattr(config, f) for f in PHYSICS_FIELDS)
+        if (
+            not restart
+            and params != self.params
+            and params.with_damping(None) == self.params.with_damping(None)
+        ):
+            self._change_damping(params)  # only the damping changed: the state grows or shrinks
+        elif restart or params != self.params:
             self.params = params
             self.constants = ModelConstants.from_parameters(params)
             self._stepper = None
             self._shadow = None
             self._ff_cache = None
             self._event(self._last_tick, "physics parameters changed: integration restarted")
+        if old.valve != config.valve and self._stepper is not None:
+            self._stepper.valve = ValveController(Valve(config.valve))
         if (old.accel_window_s, old.accel_fit_order) != (config.accel_window_s, config.accel_fit_order):
             self.estimator = self._new_estimator()  # empty: outputs flagged until its window fills
             self._vel_base = None
@@ -337,6 +387,34 @@ class CompassSensor:
             self._odom_heading = HeadingHistory(self._keep_s(config))
             if self.estimator.keep_s != self._keep_s(config):
                 self.estimator.keep_s = max(2.0 * self.estimator.window_s, self._keep_s(config))
+
+    def _change_damping(self, params: CompassParameters) -> None:
+        """Switch the damping at run time and keep integrating: the state is resized (the oil put at rest
+        for the present motion, or dropped) and the valve kept."""
+        self.params = params
+        self.constants = ModelConstants.from_parameters(params)
+        self._ff_cache = None
+        self._shadow = None  # its steps were taken with the old damping
+        self._settling = LiveSettling()
+        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
+        stepper = self._stepper
+        if stepper is None or self._t_state is None or self._fix is None or self._held is None:
+            self._stepper = None
+            return
+        motion, _, _ = self._motion(self._t_state, True)
+        state = resize_state(stepper.state, params, motion)
+        self._stepper = RealTimeStepper(
+            params,
+            state,
+            max_step=self.config.max_step_s,
+            torque_psd=self.config.torque_psd,
+            rng=stepper.rng,
+            valve=Valve(self.config.valve),
+        )
+        kind = "off" if params.damping is None else self.config.damping
+        self._event(
+            self._last_tick, f"damping {kind}: the state has {len(state)} entries, integration continues"
+        )
 
     def _event(self, when: int | None, text: str) -> None:
         """Remember a notable event for the diagnostics message (shown for EVENT_HOLD_NS)."""
@@ -524,30 +602,40 @@ class CompassSensor:
             self._t_state = now - self.delay_ns
         self._last_output_ns = None
         self._last_diag = None
+        self._settling, self._settled_until = LiveSettling(), -1  # its readings belong to the old timeline
         self._event(now, f"clock jumped back by {jump:.3f} s: estimator reset, integration continues")
 
     def _start(self, now: int) -> None:
         """Start the integration at ``now`` (the state time) from the configured start, with α offset by
         ``start_heading_error_deg`` (a switch-on misalignment: x1 starts at that value)."""
         motion, _, _ = self._motion(now, True)
-        start = steady_start if self.config.start == "steady" else zero_start
+        damped = self.params.damping is not None
+        state: tuple[float, ...]
         try:
-            state = start(motion, self.params)
+            if self.config.start == "steady":
+                state = (
+                    damped_steady_state(motion, self.params) if damped else steady_start(motion, self.params)
+                )
+            else:
+                state = zero_start(motion, self.params)  # damped: the oil at rest for it (below)
         except NoEquilibriumError as error:
             if self.config.start != "steady":
                 raise
             # The core's steady-state solver can refuse a converged root (reported); fall back.
             state = zero_start(motion, self.params)
             self._event(now, f"steady start failed ({error}); zero start used")
-        alpha, beta, gamma, delta = state
-        state = (alpha + math.radians(self.config.start_heading_error_deg), beta, gamma, delta)
+        state = (state[0] + math.radians(self.config.start_heading_error_deg), *state[1:])
         self._stepper = RealTimeStepper(
             self.params,
             state,
             max_step=self.config.max_step_s,
             torque_psd=self.config.torque_psd,
             rng=np.random.default_rng(self.config.seed),
+            valve=Valve(self.config.valve),
+            motion=motion,
         )
+        self._settling = LiveSettling()
+        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
         self._t_state = now
         self._start_ns = now
         self._integrated_s = 0.0
@@ -738,9 +826,9 @@ class CompassSensor:
             alpha_star = velocity_deviation(motion_out, self.params)  # (3.3) at the present
         else:
             stamp, state, motion_out, alpha_star = t, self._stepper.state, motion, eq.alpha_star
-        alpha, beta, gamma, delta = state
+        alpha, beta, gamma, delta = state[:4]
         psi, psi_rate = self._true_heading(stamp, motion_out, fresh)
-        alpha_rate = rates(state, motion_out, self.constants)[0]
+        alpha_rate = self._alpha_rate(state, motion_out)
         indicated = (psi + alpha) % TWO_PI
         indicated_rate = psi_rate + alpha_rate
         mode = self.config.correction
@@ -758,6 +846,11 @@ class CompassSensor:
         heading = (indicated - correction) % TWO_PI
         x1 = wrap_angle(alpha - alpha_star)
         latitude = motion_out.latitude
+        damped = self.params.damping is not None
+        if damped and fresh and not problem and stamp > self._settled_until:
+            self._settling.update(stamp / NS, x1)
+            self._settled_until = stamp
+        settled = damped and self._settling.settled
         accuracy = math.radians(self.config.heading_accuracy_deg) / math.cos(latitude)
         self._problem = problem if fresh else ""
         if not fresh:
@@ -769,9 +862,11 @@ class CompassSensor:
             self._unsupported += 1
         else:
             variance = self.static_variance(latitude) + self._torque_variance(latitude)
+            if damped and not settled:
+                variance += x1 * x1  # not settled yet: the error from the settle point counts
             if self._recent_rejection(now) or not est.ready:
                 self.state = STATE_DEGRADED
-            elif abs(x1) > accuracy:
+            elif (damped and not settled) or (not damped and abs(x1) > accuracy):
                 self.state = STATE_SETTLING
             else:
                 self.state = STATE_SETTLED
@@ -797,7 +892,19 @@ class CompassSensor:
             state=self.state,
             supported=fresh and not problem,
             state_time_ns=t,
+            b_ns=state[4] if len(state) == 6 else 0.0,
+            b_ew=state[5] if len(state) == 6 else 0.0,
+            valve_open=self._stepper.valve_open,
+            settled=settled,
         )
+
+    def _alpha_rate(self, state: tuple[float, ...], motion: MotionInput) -> float:
+        """α' [rad/s] of the state under the motion: (1.25), or the damped rates with the valve as it is."""
+        assert self._stepper is not None
+        if self._stepper.damping is None:
+            return rates((state[0], state[1], state[2], state[3]), motion, self.constants)[0]
+        valve = 1.0 if self._stepper.valve_open else 0.0
+        return damped_rates(state, motion, self.constants, self._stepper.damping, valve)[0]
 
     def _present_motion(self, motion: MotionInput, now: int, fresh: bool) -> tuple[MotionInput, int | None]:
         """The ship's motion at clock time ``now`` from the inputs, and the clock time of the newest
@@ -845,8 +952,8 @@ class CompassSensor:
         return MotionInput(latitude, v_east, v_north, a_east, a_north), newest_clock
 
     def _predict(
-        self, state: tuple[float, float, float, float], motion: MotionInput, t: int, now: int, fresh: bool
-    ) -> tuple[tuple[float, float, float, float], MotionInput]:
+        self, state: tuple[float, ...], motion: MotionInput, t: int, now: int, fresh: bool
+    ) -> tuple[tuple[float, ...], MotionInput]:
         """A throw-away prediction of the state from state time t to clock time ``now`` (RK4 without
         random torque; the midpoint rule per piece), and the motion at ``now``.
 
@@ -871,7 +978,10 @@ class CompassSensor:
         nodes.append((now, present.v_east, present.v_north))
         c = self.constants
         radius = self.params.earth.radius
-        a, b, g, d = state
+        assert self._stepper is not None
+        dc = self._stepper.damping
+        valve = 1.0 if self._stepper.valve_open else 0.0
+        y = list(state)
         for (t0, ve0, vn0), (t1, ve1, vn1) in zip(nodes[:-1], nodes[1:], strict=True):
             dt = (t1 - t0) / NS
             if dt <= 0.0:
@@ -885,13 +995,11 @@ class CompassSensor:
             frame = frame_of(piece, c)
             substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
             h = dt / substeps
-            for _ in range(substeps):  # the midpoint rule: the compass modes are slow (15-84 min)
-                k = rates_from_frame(a, b, g, d, frame, c)
-                k = rates_from_frame(
-                    a + 0.5 * h * k[0], b + 0.5 * h * k[1], g + 0.5 * h * k[2], d + 0.5 * h * k[3], frame, c
-                )
-                a, b, g, d = a + h * k[0], b + h * k[1], g + h * k[2], d + h * k[3]
-        return (a, b, g, d), present
+            for _ in range(substeps):  # the midpoint rule: the compass modes are slow (15-103 min)
+                k = _rates(y, frame, c, dc, valve)
+                k = _rates([v + 0.5 * h * r for v, r in zip(y, k, strict=True)], frame, c, dc, valve)
+                y = [v + h * r for v, r in zip(y, k, strict=True)]
+        return tuple(y), present
 
     def _recent_rejection(self, now: int) -> bool:
         """The newest message of some input was rejected within the timeout."""
@@ -975,5 +1083,13 @@ class CompassSensor:
             rejected_velocity=self._rejected[source],
             integration_time_s=self._integrated_s,
             started_at_s=None if self._start_ns is None else self._start_ns / NS,
+            damping="none" if self.params.damping is None else self.config.damping,
+            damping_k_ns=0.0 if self.params.damping is None else self.params.damping.k_ns,
+            damping_k_ew=0.0 if self.params.damping is None else self.params.damping.k_ew,
+            damping_tau_s=0.0 if self.params.damping is None else self.params.damping.tau,
+            damping_k_t=0.0 if self.params.damping is None else self.params.damping.k_t,
+            damping_driver="" if self.params.damping is None else self.params.damping.driver,
+            valve=self.config.valve,
+            settle_time_s=self._settling.settle_time,
             output=out,
         )

@@ -13,7 +13,18 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..core.params import CompassParameters, ParameterError, resolve
+from ..core.damping import VALVE_MODES
+from ..core.params import (
+    DAMPING_DRIVERS,
+    DAMPING_KINDS,
+    DEFAULT_DAMPING_K,
+    DEFAULT_DAMPING_TAU,
+    DEFAULT_TILT_DAMPING_RATIO,
+    CompassParameters,
+    ParameterError,
+    make_damping,
+    resolve,
+)
 
 NMEA_RATES_HZ = (1, 5, 10, 50)
 
@@ -78,6 +89,39 @@ SPECS: tuple[ParameterSpec, ...] = (
         "switch-on misalignment added to alpha (so to x1) at the start state, whichever start [deg]",
         -180.0,
         180.0,
+    ),
+    ParameterSpec(
+        "damping",
+        "oil",
+        "damping of the gyrosphere: oil (an oil vessel, damping in azimuth, like the real instrument), tilt "
+        "(damping in tilt, Sperry type) or none (the paper's undamped compass); overrides a compass file's",
+        choices=DAMPING_KINDS,
+    ),
+    ParameterSpec("damping_k", DEFAULT_DAMPING_K, "oil vessel: k_ns = P_ns/lP of (D.3)", 0.0, 0.99),
+    ParameterSpec("damping_k_ew", -1.0, "oil vessel: k_ew = P_ew/lP of (D.3); -1 = damping_k", -1.0, 0.99),
+    ParameterSpec(
+        "damping_tau_s", DEFAULT_DAMPING_TAU, "oil flow time constant tau of (D.2) [s]", 1.0, 100000.0
+    ),
+    ParameterSpec(
+        "damping_driver",
+        "apparent",
+        "what drives the oil: apparent (the apparent vertical, with the ship's acceleration, (D.1)) or "
+        "geometric (an idealised oil that ignores it)",
+        choices=DAMPING_DRIVERS,
+    ),
+    ParameterSpec(
+        "tilt_damping_ratio",
+        DEFAULT_TILT_DAMPING_RATIO,
+        "tilt damping: damping ratio zeta of the Schuler pair (D.4), at design_latitude_deg",
+        0.01,
+        0.99,
+    ),
+    ParameterSpec(
+        "valve",
+        "auto",
+        "oil valve: auto (closed while the ship turns faster than 0.1 deg/s or accelerates more than "
+        "0.02 m/s^2, and 300 s after), open, closed",
+        choices=VALVE_MODES,
     ),
     ParameterSpec(
         "correction",
@@ -225,6 +269,13 @@ class PipelineConfig:
     seed: int = 0
     start: str = "steady"
     start_heading_error_deg: float = 0.0
+    damping: str = "oil"
+    damping_k: float = DEFAULT_DAMPING_K
+    damping_k_ew: float = -1.0
+    damping_tau_s: float = DEFAULT_DAMPING_TAU
+    damping_driver: str = "apparent"
+    tilt_damping_ratio: float = DEFAULT_TILT_DAMPING_RATIO
+    valve: str = "auto"
     correction: str = "auto"
     manual_speed_mps: float = 0.0
     manual_latitude_deg: float = 60.0
@@ -256,8 +307,21 @@ class PipelineConfig:
         return cls(**kwargs)
 
     def compass_parameters(self) -> CompassParameters:
-        """The compass model of ``compass`` at ``design_latitude_deg`` (raises :class:`ParameterError`)."""
-        return resolve(self.compass, math.radians(self.design_latitude_deg))
+        """The compass model of ``compass`` at ``design_latitude_deg`` with the damping of the ``damping``
+        parameters (they override a compass file's; raises :class:`ParameterError`)."""
+        design = math.radians(self.design_latitude_deg)
+        params = resolve(self.compass, design)
+        damping = make_damping(
+            self.damping,
+            k=self.damping_k,
+            k_ew=None if self.damping_k_ew < 0.0 else self.damping_k_ew,
+            tau=self.damping_tau_s,
+            driver=self.damping_driver,
+            tilt_damping_ratio=self.tilt_damping_ratio,
+            latitude=design,
+            earth=params.earth,
+        )
+        return params.with_damping(damping)
 
     def replace(self, **changes: Any) -> PipelineConfig:
         """A copy with some parameters changed (validated)."""
@@ -277,3 +341,12 @@ PHYSICS_FIELDS = (
     "start_heading_error_deg",
 )
 """Changing any of these restarts the integration from the configured start."""
+DAMPING_FIELDS = (
+    "damping",
+    "damping_k",
+    "damping_k_ew",
+    "damping_tau_s",
+    "damping_driver",
+    "tilt_damping_ratio",
+)
+"""Changing only these keeps the integration going: the state grows (the oil put at rest) or shrinks."""
