@@ -30,6 +30,7 @@ from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
     KEY_OUTPUT_AGE_MAX,
     diagnostics_values,
     imu_heading,
+    is_flagged,
     stamp_to_ns,
 )
 
@@ -148,9 +149,13 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
     ref = simulate(params, scenario, math.radians(60.0), DURATION_S, 0.1, start="steady")
     by_stamp = {stamp_to_ns(d.header.stamp): d for d in deviations}
     rows = []
+    flagged = 0
     for msg in headings:
         stamp = stamp_to_ns(msg.header.stamp)
         t = stamp / NS - CLOCK_START_S
+        if is_flagged(msg):  # not supported by the inputs (e.g. the last samples lost when the ship exits)
+            flagged += 1
+            continue
         if stamp in by_stamp and 0.0 <= t <= DURATION_S:
             i = int(round(t * 10))
             rows.append(
@@ -163,7 +168,9 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
         f"{len(headings)} headings, {len(deviations)} deviations; gaps after t = {rows[gaps, 0][:10]}; node: "
         f"ticks {last.get('ticks')}, skipped {last.get('skipped_ticks')}, late {last.get('late_ticks')}"
     )
-    assert len(rows) > 0.99 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
+    print(f"{flagged} outputs flagged")
+    assert flagged < 0.01 * DURATION_S * 10
+    assert len(rows) > 0.98 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
     # Every heading is for its grid point, published when the clock passes it: one /clock step (1 s, ten
     # grid points) late at most while the node keeps up, up to MAX_TICKS_PER_CALLBACK periods (100 s)
     # while it catches up after a stall of the machine; never skipped here.

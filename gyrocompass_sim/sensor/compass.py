@@ -123,8 +123,10 @@ MAX_MOTION_PIECES = 100
 CATCH_UP_S = 300.0
 """Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
 running behind the clock (a node catching up on sim-time grid points) still find their windows."""
-PREDICT_PIECE_S = 0.5
-"""Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped)."""
+PREDICT_PIECE_S = 5.0
+"""Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped): the
+output delay is 2.5 s, so one chord from the state time to the present (measured: the same error as
+pieces of 0.25 s, at a fifth of the cost)."""
 OUTPUT_PRESENT, OUTPUT_STATE = "present", "state"
 """Values of ``output_time``: outputs for the tick's clock time (default), or for the state time."""
 
