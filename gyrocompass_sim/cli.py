@@ -22,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cli_core.add_subcommands(sub)
     # Bag commands need the ROS message packages; without them the core commands still work.
-    for module in ("commands", "offline_commands"):
+    for module in ("commands", "offline_commands", "voyage_commands"):
         try:
             bag_module = importlib.import_module(f".bag.{module}", __package__)
         except ImportError:  # pragma: no cover - ROS wheels not installed

@@ -11,6 +11,9 @@ operating system when it reaches ``chunk_size`` bytes or is ``chunk_interval`` s
 ``metadata.yaml``; :func:`read_bag` then reads the file as a stream and recovers every message of every
 complete chunk (at most ``chunk_interval`` seconds of data are lost).
 
+Chunk compression (:data:`COMPRESSIONS`): ``zstd`` (default), ``lz4`` or ``none``; the MCAP chunk records say
+which, so every MCAP reader (rosbags, ``mcap``, Foxglove, ``ros2 bag``) decompresses them.
+
 Only this module touches rosbags, mcap and rclpy's serialisation; errors on bad input are
 :class:`BagError` subclasses with a one-line message naming the path.
 """
@@ -22,6 +25,8 @@ import heapq
 import importlib
 import logging
 import os
+import shutil
+import tempfile
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -37,7 +42,9 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 __all__ = [
+    "COMPRESSIONS",
     "DEFAULT_CHUNK_INTERVAL",
+    "DEFAULT_COMPRESSION",
     "DEFAULT_CHUNK_SIZE",
     "BagCorruptError",
     "BagError",
@@ -52,7 +59,10 @@ __all__ = [
     "fully_qualified",
     "message_class",
     "normalize_msgtype",
+    "ReindexResult",
+    "is_healthy",
     "read_bag",
+    "reindex",
     "ros_typestore",
 ]
 
@@ -62,6 +72,9 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 """Uncompressed chunk size (bytes) at which a chunk is written to disk."""
 DEFAULT_CHUNK_INTERVAL = 1.0
 """Age (s, wall clock) at which a non-empty chunk is written to disk: the most a SIGKILL can lose."""
+COMPRESSIONS = ("zstd", "lz4", "none")
+"""Chunk compressions of :class:`BagWriter`."""
+DEFAULT_COMPRESSION = "zstd"
 _ROSBAGS_CHUNK_LIMIT = 2**20  # rosbags' McapWriter closes a chunk by itself beyond this size
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -195,8 +208,10 @@ class BagWriter:
         *,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
+        compression: str = DEFAULT_COMPRESSION,
     ) -> None:
-        """Prepare writing the bag folder ``path``; ``chunk_size`` in bytes, ``chunk_interval`` in s."""
+        """Prepare writing the bag folder ``path``; ``chunk_size`` (uncompressed) in bytes,
+        ``chunk_interval`` in s, ``compression`` one of :data:`COMPRESSIONS`."""
         self.path = Path(path)
         if os.path.lexists(self.path):
             raise BagExistsError(f"{self.path} exists already; not overwriting a bag (choose another path)")
@@ -204,6 +219,9 @@ class BagWriter:
             raise BagError(f"chunk_size {chunk_size} out of range [1024, {_ROSBAGS_CHUNK_LIMIT})")
         if not chunk_interval > 0:
             raise BagError(f"chunk_interval {chunk_interval} must be > 0 s")
+        if compression not in COMPRESSIONS:
+            raise BagError(f"compression {compression!r} unknown (one of {', '.join(COMPRESSIONS)})")
+        self.compression = compression
         self.chunk_size = chunk_size
         self.chunk_interval = chunk_interval
         self._writer: Writer | None = None
@@ -257,6 +275,7 @@ class BagWriter:
         if not isinstance(storage, McapWriter):  # pragma: no cover - rosbags internals changed
             writer.abort()
             raise BagError("rosbags MCAP writer has an unexpected layout (rosbags==0.11.9 expected)")
+        storage.compression, storage.compressor = _compressor(self.compression)
         self._writer, self._storage = writer, storage
         return self
 
@@ -393,6 +412,21 @@ class BagWriter:
             state = "closed" if self._closed else "not opened (use 'with BagWriter(path) as bag:')"
             raise BagError(f"{self.path}: writer {state}")
         return self._writer
+
+
+def _compressor(name: str) -> tuple[str, Any]:
+    """(MCAP compression name, bytes -> bytes) for a chunk compression of :data:`COMPRESSIONS`."""
+    if name == "zstd":
+        try:
+            from compression import zstd  # type: ignore[import-not-found]  # Python >= 3.14
+        except ImportError:
+            from backports import zstd  # type: ignore[no-redef]  # what rosbags uses before 3.14
+        return "zstd", zstd.compress
+    if name == "lz4":
+        import lz4.frame
+
+        return "lz4", lz4.frame.compress
+    return "", bytes
 
 
 def _msgtype_of(msg: Any) -> str:
@@ -617,48 +651,201 @@ def _complete_prefix(stream: Any, file_size: int) -> int:
     return offset
 
 
-def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
-    """Messages of every complete record of an MCAP file without summary, in time order."""
-    from mcap.exceptions import EndOfFile, McapError
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
+@dataclass
+class _Scan:
+    """What the complete records of an MCAP file hold (schemas and channels by id, messages in time order)."""
 
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
+    schemas: dict[int, Any]  # mcap.records.Schema
+    channels: dict[int, Any]  # mcap.records.Channel
+    messages: list[BagMessage]
+    chunks: int
+    compression: str  # of the first chunk ('' = none)
+    complete_bytes: int  # length of the readable prefix
+    file_bytes: int
+
+
+def _scan_mcap(mcap: Path, bag: Path) -> _Scan:
+    """Read every complete record of an MCAP file, with or without summary; messages in time order."""
+    from mcap.exceptions import EndOfFile, McapError
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
     per_chunk: list[list[BagMessage]] = []
     current: list[BagMessage] = []
+    chunks, compression = 0, None
     try:
         with mcap.open("rb") as stream:
             size = os.fstat(stream.fileno()).st_size
             end = _complete_prefix(stream, size)
             stream.seek(0)
-            reader = StreamReader(_Limited(stream, end), record_size_limit=size)  # type: ignore[arg-type]
+            reader = StreamReader(  # type: ignore[arg-type]
+                _Limited(stream, end), record_size_limit=size, emit_chunks=True
+            )
             try:
                 for record in reader.records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record.name
-                    elif isinstance(record, Channel):
-                        channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
-                    elif isinstance(record, Message):
-                        if record.channel_id in channels:
-                            topic, msgtype = channels[record.channel_id]
-                            current.append(BagMessage(topic, msgtype, record.log_time, bytes(record.data)))
-                    else:
+                    if isinstance(record, Chunk):
+                        chunks += 1
+                        compression = record.compression if compression is None else compression
                         if current:
                             per_chunk.append(current)
                             current = []
+                        records: Iterable[Any] = breakup_chunk(record)
+                    else:
+                        records = (record,)
+                    for item in records:
+                        if isinstance(item, Schema):
+                            schemas.setdefault(item.id, item)
+                        elif isinstance(item, Channel):
+                            channels.setdefault(item.id, item)
+                        elif isinstance(item, Message) and item.channel_id in channels:
+                            channel = channels[item.channel_id]
+                            schema = schemas.get(channel.schema_id)
+                            msgtype = schema.name if schema is not None else ""
+                            current.append(
+                                BagMessage(channel.topic, msgtype, item.log_time, bytes(item.data))
+                            )
             except EndOfFile:
                 pass
-    except (McapError, OSError, ValueError, IndexError) as error:
+    except (McapError, OSError, ValueError, IndexError, KeyError) as error:
         raise BagCorruptError(f"{bag}: corrupt MCAP file {mcap.name}: {_one_line(error)}") from None
     if current:
         per_chunk.append(current)
-    if not channels:
+    messages = list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))
+    return _Scan(schemas, channels, messages, chunks, compression or "", end, size)
+
+
+def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
+    """Messages of every complete record of an MCAP file without summary, in time order."""
+    scan = _scan_mcap(mcap, bag)
+    if not scan.channels:
         raise BagCorruptError(
             f"{bag}: truncated MCAP file {mcap.name} with no complete chunk (nothing to recover)"
         )
-    return list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))
+    return scan.messages
 
 
 def _time(message: BagMessage) -> int:
     return message.timestamp_ns
+
+
+# --------------------------------------------------------------------------------------------- reindex
+
+
+@dataclass(frozen=True)
+class ReindexResult:
+    """What ``reindex`` kept: messages per topic, complete chunks read, and bytes of the cut tail dropped."""
+
+    output: Path
+    counts: dict[str, int]
+    chunks: int
+    dropped_bytes: int
+    compression: str
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the rewritten bag."""
+        return sum(self.counts.values())
+
+
+def is_healthy(path: str | os.PathLike[str]) -> bool:
+    """True when the bag opens without recovery: a closed .mcap (summary, footer) and, for a folder,
+    its ``metadata.yaml``."""
+    path = Path(path)
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        return False
+    try:
+        with BagReader(path) as reader:
+            return not reader.info.recovered
+    except BagError:
+        return False
+
+
+def _bag_mcap(path: Path) -> Path:
+    """The .mcap of a bag folder (the one metadata.yaml names, else the only one) or the file itself."""
+    if path.is_file():
+        if not _has_mcap_magic(path):
+            raise BagCorruptError(f"{path}: not an MCAP file (no MCAP magic)")
+        return path
+    if not path.is_dir():
+        raise BagError(f"{path}: no such bag")
+    metadata = path / "metadata.yaml"
+    if metadata.is_file():
+        import yaml
+
+        try:
+            document = yaml.safe_load(metadata.read_text(encoding="utf-8")) or {}
+            files = document["rosbag2_bagfile_information"]["relative_file_paths"]
+        except (yaml.YAMLError, KeyError, TypeError):
+            files = []
+        if len(files) == 1 and (path / files[0]).is_file():
+            return path / files[0]
+    return _single_mcap(path)
+
+
+def reindex(
+    path: str | os.PathLike[str],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    force: bool = False,
+    compression: str | None = None,
+) -> ReindexResult:
+    """Rewrite an interrupted bag (no MCAP summary, no ``metadata.yaml``) into a closed one.
+
+    Every message of every complete chunk is kept, with its channel, schema and recorded QoS; the cut
+    chunk at the end (if any) is dropped. In place unless ``output`` (a new bag folder) is given; a bare
+    ``.mcap`` file is rewritten as a closed ``.mcap``. A healthy bag is refused (:class:`BagError`) unless
+    ``force``. ``compression`` of the new chunks: that of the recorded chunks unless given.
+    """
+    from rosbags.rosbag2.metadata import parse_qos
+
+    path = Path(path)
+    if not os.path.lexists(path):
+        raise BagError(f"{path}: no such bag")
+    if output is not None and os.path.lexists(output):
+        raise BagExistsError(f"{output} exists already; not overwriting a bag (choose another path)")
+    if not force and is_healthy(path):
+        raise BagError(
+            f"{path}: a healthy bag (MCAP summary and metadata.yaml present), nothing to reindex "
+            "(--force rewrites it anyway)"
+        )
+    mcap = _bag_mcap(path)
+    scan = _scan_mcap(mcap, path)
+    if not scan.channels:
+        raise BagCorruptError(f"{path}: MCAP file {mcap.name} has no complete chunk (nothing to recover)")
+    chosen = compression or {"zstd": "zstd", "lz4": "lz4"}.get(scan.compression, "none")
+    target = Path(output) if output is not None else path
+    name = target.stem if target.suffix == ".mcap" else target.name
+    workdir = Path(tempfile.mkdtemp(prefix=f".{name}.reindex-", dir=target.parent))
+    try:
+        new_bag = workdir / name
+        store = ros_typestore()
+        with BagWriter(new_bag, compression=chosen, chunk_interval=3600.0) as writer:
+            for channel in sorted(scan.channels.values(), key=lambda c: c.id):
+                schema = scan.schemas.get(channel.schema_id)
+                if schema is None:
+                    continue
+                msgtype = normalize_msgtype(schema.name)
+                known = msgtype in store.fielddefs
+                writer.add_topic(
+                    channel.topic,
+                    msgtype,
+                    msgdef=None if known else schema.data.decode("utf-8", errors="replace"),
+                    rihs01=None if known else "",
+                    qos=parse_qos(channel.metadata.get("offered_qos_profiles", "")),
+                )
+            for message in scan.messages:
+                if fully_qualified(message.topic) in writer.topics:
+                    writer.write(message.topic, message.timestamp_ns, message.data)
+            counts = writer.counts
+        if output is None and path.is_file() or target.suffix == ".mcap":
+            os.replace(new_bag / f"{name}.mcap", target)
+        else:
+            if output is None:
+                backup = workdir / "interrupted"
+                os.replace(path, backup)
+            os.replace(new_bag, target)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return ReindexResult(target, counts, scan.chunks, scan.file_bytes - scan.complete_bytes, chosen)
