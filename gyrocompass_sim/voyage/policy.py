@@ -149,17 +149,36 @@ def velocities_from_positions(fixes: Sequence[Fix]) -> list[Velocity]:
     return out
 
 
-def _dedupe(records: list, order: dict[str, int], summaries: Sequence[InputSummary], what: str) -> list:
+class _Account:
+    """Reasons per line, each counted once per line (an RMC whose fix and SOG are both duplicates is one
+    duplicate); a line used in part (the fix of an RMC with an impossible speed) counts as used and under
+    its reason."""
+
+    def __init__(self, summaries: Sequence[InputSummary]) -> None:
+        self.summaries = summaries
+        self.seen: set[tuple[tuple[int, int], str]] = set()
+
+    def reject(self, record: Record, reason: str) -> None:
+        if (record.line, reason) not in self.seen:
+            self.seen.add((record.line, reason))
+            self.summaries[record.line[0]].rejected[reason] += 1
+
+    def ignore(self, record: Record, reason: str) -> None:
+        if (record.line, reason) not in self.seen:
+            self.seen.add((record.line, reason))
+            self.summaries[record.line[0]].ignored[reason] += 1
+
+
+def _dedupe(records: list, order: dict[str, int], account: _Account, what: str) -> list:
     """One record per time: the first by ``order`` of the sentence kind; count the others."""
     records = sorted(records, key=lambda r: (r.t_ns, order.get(_kind(r.source), 9), r.line))
     out: list = []
     for record in records:
         if out and out[-1].t_ns == record.t_ns:
-            summary = summaries[record.line[0]]
             if out[-1].source == record.source:
-                summary.rejected["duplicate"] += 1
+                account.reject(record, "duplicate")
             else:
-                summary.ignored[f"same epoch as another {what}"] += 1
+                account.ignore(record, f"same epoch as another {what}")
             continue
         out.append(record)
     return out
@@ -170,6 +189,7 @@ def build_voyage(
 ) -> Voyage:
     """Merge the parsed inputs into one voyage; raises :class:`NothingUsable` when no fix remains."""
     summaries = [summary for _, summary in parsed]
+    account = _Account(summaries)
     records = [r for recs, _ in parsed for r in recs]
     for recs, summary in parsed:  # lines whose time goes back (sorted below, counted here)
         latest = None
@@ -188,28 +208,31 @@ def build_voyage(
     talker = max(fixes_by_talker, key=lambda k: len(fixes_by_talker[k]))
     for r in records:
         if isinstance(r, (Fix, Velocity)) and _talker(r.source) != talker:
-            summaries[r.line[0]].ignored[f"other receiver ({_talker(r.source)})"] += 1
+            account.ignore(r, f"other receiver ({_talker(r.source)})")
 
-    fixes = _dedupe(fixes_by_talker[talker], _FIX_ORDER, summaries, "fix")
+    fixes = _dedupe(fixes_by_talker[talker], _FIX_ORDER, account, "fix")
     fixes, jumps = filter_jumps(fixes)
     for r in jumps:
-        summaries[r.line[0]].rejected["impossible jump"] += 1
+        account.reject(r, "impossible jump")
+    jumped = {r.line for r in jumps}
     if not fixes:
         raise NothingUsable("no plausible position left (every fix an impossible jump)")
 
     velocities: list[Velocity] = []
-    candidates = [r for r in records if isinstance(r, Velocity) and _talker(r.source) == talker]
+    candidates = [
+        r for r in records if isinstance(r, Velocity) and _talker(r.source) == talker and r.line not in jumped
+    ]
     for r in candidates:
         if r.sog_mps > MAX_SPEED_MPS:
-            summaries[r.line[0]].rejected["impossible speed"] += 1
+            account.reject(r, "impossible speed")
     candidates = [r for r in candidates if r.sog_mps <= MAX_SPEED_MPS]
     kinds = sorted({_kind(r.source) for r in candidates}, key=lambda k: _VEL_ORDER.get(k, 9))
     if kinds:
         chosen = kinds[0]
         for r in candidates:
             if _kind(r.source) != chosen:
-                summaries[r.line[0]].ignored[f"{_kind(r.source)} (SOG/COG taken from {chosen})"] += 1
-        velocities = _dedupe([r for r in candidates if _kind(r.source) == chosen], {}, summaries, "velocity")
+                account.ignore(r, f"{_kind(r.source)} (SOG/COG taken from {chosen})")
+        velocities = _dedupe([r for r in candidates if _kind(r.source) == chosen], {}, account, "velocity")
         vel_source = f"SOG/COG of {talker}{chosen}" if len(talker) == 2 else f"SOG/COG of the {chosen} file"
     else:
         velocities = velocities_from_positions(fixes)
@@ -233,7 +256,7 @@ def build_voyage(
             else min(by_source, key=lambda s: (by_source[s][0].magnetic, -len(by_source[s]), s))
         )
         for source, items in by_source.items():
-            kept = _dedupe(items, {}, summaries, f"{source} heading")
+            kept = _dedupe(items, {}, account, f"{source} heading")
             if source == primary:
                 headings = kept
             else:
