@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from ..core.params import ParameterError
-from .bagio import DEFAULT_CHUNK_INTERVAL, BagError
+from .bagio import COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_COMPRESSION, BagError
 
 
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
@@ -39,6 +39,12 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         metavar="S",
         help="write a chunk to disk at least every S seconds: the most a SIGKILL loses "
         f"(default {DEFAULT_CHUNK_INTERVAL:g})",
+    )
+    rec.add_argument(
+        "--compression",
+        choices=COMPRESSIONS,
+        default=DEFAULT_COMPRESSION,
+        help=f"chunk compression (default {DEFAULT_COMPRESSION})",
     )
     rec.set_defaults(func=run_record)
 
@@ -88,6 +94,7 @@ def run_record(args: argparse.Namespace) -> int:
             duration=args.duration,
             use_sim_time=args.use_sim_time,
             chunk_interval=args.chunk_interval,
+            compression=args.compression,
             progress=recorder.terminal_progress if tty else None,
         )
     except BagError as error:

@@ -32,6 +32,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from ..signals import StopFlag
 from .bagio import (
     DEFAULT_CHUNK_INTERVAL,
+    DEFAULT_COMPRESSION,
     BagError,
     BagWriter,
     fully_qualified,
@@ -209,11 +210,13 @@ def record(
     max_messages: int | None = None,
     use_sim_time: bool = False,
     chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
+    compression: str = DEFAULT_COMPRESSION,
     progress: Callable[[RecordStats, Sequence[str]], None] | None = None,
 ) -> RecordStats:
     """Record ``topics`` ('NAME' or 'NAME:pkg/msg/Type') into the new bag ``path`` until a stop.
 
     Stops on SIGINT/SIGTERM, after ``duration`` s (wall clock, from the start), or after ``max_messages``.
+    ``compression``: chunk compression (see :data:`~.bagio.COMPRESSIONS`).
     ``progress(stats, waiting_topics)`` is called about twice a second. Returns what was recorded.
     Must run in the main thread (it installs signal handlers); initialises its own rclpy context.
     """
@@ -230,7 +233,10 @@ def record(
             message_class(msgtype)  # fail before creating the bag
 
     stats = RecordStats()
-    with StopFlag() as stop, BagWriter(path, chunk_interval=chunk_interval) as writer:
+    with (
+        StopFlag() as stop,
+        BagWriter(path, chunk_interval=chunk_interval, compression=compression) as writer,
+    ):
         context = Context()
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         try:
