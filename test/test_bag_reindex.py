@@ -153,7 +153,7 @@ def test_sigkilled_recorder_reindexed_lost_vs_sent(tmp_path, monkeypatch):
         bag = tmp_path / "rec"
         proc = subprocess.Popen(
             [sys.executable, "-m", "gyrocompass_sim.cli", "record", str(bag), "--topics", "/imu"]
-            + ["--chunk-interval", "0.2"],
+            + ["--chunk-interval", "0.2", "--max-duration", "1", "--compression", "lz4"],
             env={**os.environ, "PYTHONPATH": str(ROOT)},
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -178,13 +178,67 @@ def test_sigkilled_recorder_reindexed_lost_vs_sent(tmp_path, monkeypatch):
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
+    assert len(list(bag.glob("rec_*.mcap"))) >= 2  # 1-s files, closed as the next one began
     result = cli("reindex", str(bag))
     assert result.returncode == 0, result.stderr
     summary = mcap_summary(bag / "rec.mcap")
     kept = summary.statistics.message_count
     lost = sent - kept
-    print(f"\nSIGKILL + reindex: sent {sent}, kept {kept}, lost {lost} (chunk interval 0.2 s at 100 Hz)")
+    print(f"\nSIGKILL + reindex: sent {sent}, kept {kept}, lost {lost} (chunks 0.2 s, files 1 s, 100 Hz)")
     assert 0 < kept <= sent
     assert lost <= 20 + 5  # the open chunk (0.2 s = 20 messages) plus what was in flight
     xs = [deserialize(m).linear_acceleration.x for m in read_bag(bag)]
     assert xs == sorted(xs) and xs[-1] >= sent - 1 - 25
+
+
+def _write_split(bag: Path, n: int, **split) -> None:
+    from sensor_msgs.msg import Imu
+
+    with BagWriter(bag, chunk_size=4096, **split) as writer:
+        for i in range(n):
+            msg = Imu()
+            msg.linear_acceleration.x = float(i)
+            writer.write_message("imu", i * 100_000_000, msg)  # 10 Hz
+
+
+def test_split_by_duration_and_size_every_file_closed(tmp_path):
+    by_time = tmp_path / "by_time"
+    _write_split(by_time, 250, max_duration=10.0)  # 25 s at 10 Hz -> 3 files
+    files = sorted(by_time.glob("*.mcap"))
+    assert [f.name for f in files] == ["by_time_0.mcap", "by_time_1.mcap", "by_time_2.mcap"]
+    counts = [mcap_summary(f).statistics.message_count for f in files]
+    assert counts == [100, 100, 50]  # each file closed with its own summary
+    info = bag_info(by_time)
+    assert info.message_count == 250 and not info.recovered
+    with AnyReader([by_time]) as reader:
+        assert reader.message_count == 250
+    xs = [deserialize(m).linear_acceleration.x for m in read_bag(by_time)]
+    assert xs == [float(i) for i in range(250)]
+    by_size = tmp_path / "by_size"
+    _write_split(by_size, 2000, max_size=64 * 1024, compression="none")
+    sizes = [f.stat().st_size for f in sorted(by_size.glob("*.mcap"))]
+    assert len(sizes) >= 3 and max(sizes) < 64 * 1024 + 8 * 4096
+    assert bag_info(by_size).message_count == 2000
+
+
+KILLED_SPLIT = KILLED_WRITER.replace("compression=sys.argv[2])", "compression=sys.argv[2], max_duration=1.0)")
+
+
+def test_killed_split_bag_loses_only_the_open_chunk(tmp_path):
+    bag = tmp_path / "killed"
+    proc = subprocess.run(
+        [sys.executable, "-c", KILLED_SPLIT, str(bag), "zstd"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == -9, proc.stderr
+    durable = int(proc.stdout)
+    closed = sorted(bag.glob("killed_*.mcap"))
+    assert len(closed) == 4  # 5 s at 100 Hz in 1-s files: 4 closed, the 5th open
+    assert all(mcap_summary(f).statistics.message_count == 100 for f in closed)
+    assert bag_info(bag).message_count == durable  # recovered, across the files
+    result = reindex(bag)
+    assert result.message_count == durable
+    assert mcap_summary(bag / "killed.mcap").statistics.message_count == durable

@@ -11,6 +11,11 @@ operating system when it reaches ``chunk_size`` bytes or is ``chunk_interval`` s
 ``metadata.yaml``; :func:`read_bag` then reads the file as a stream and recovers every message of every
 complete chunk (at most ``chunk_interval`` seconds of data are lost).
 
+Splitting (``max_duration``, ``max_size``, as rosbag2's ``--max-bag-duration``/``--max-bag-size``): the bag
+is cut into files ``NAME_0.mcap``, ``NAME_1.mcap``, ... listed in ``metadata.yaml``; each file is closed
+(summary, footer) when the next one starts, so a crash loses at most the open file's open chunk. The open
+file is ``NAME.mcap`` while recording (renamed ``NAME_<k>.mcap`` on close).
+
 Chunk compression (:data:`COMPRESSIONS`): ``zstd`` (default), ``lz4`` or ``none``; the MCAP chunk records say
 which, so every MCAP reader (rosbags, ``mcap``, Foxglove, ``ros2 bag``) decompresses them.
 
@@ -209,9 +214,12 @@ class BagWriter:
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
         compression: str = DEFAULT_COMPRESSION,
+        max_duration: float | None = None,
+        max_size: int | None = None,
     ) -> None:
         """Prepare writing the bag folder ``path``; ``chunk_size`` (uncompressed) in bytes,
-        ``chunk_interval`` in s, ``compression`` one of :data:`COMPRESSIONS`."""
+        ``chunk_interval`` in s, ``compression`` one of :data:`COMPRESSIONS`; split into a new file when the
+        open one spans ``max_duration`` s of message time or holds ``max_size`` bytes (None: never)."""
         self.path = Path(path)
         if os.path.lexists(self.path):
             raise BagExistsError(f"{self.path} exists already; not overwriting a bag (choose another path)")
@@ -222,6 +230,17 @@ class BagWriter:
         if compression not in COMPRESSIONS:
             raise BagError(f"compression {compression!r} unknown (one of {', '.join(COMPRESSIONS)})")
         self.compression = compression
+        if max_duration is not None and not max_duration > 0:
+            raise BagError(f"max_duration {max_duration} must be > 0 s")
+        if max_size is not None and not max_size >= 4096:
+            raise BagError(f"max_size {max_size} must be >= 4096 bytes")
+        self.max_duration_ns = None if max_duration is None else int(max_duration * 1e9)
+        self.max_size = max_size
+        self._files: list[dict[str, int | str]] = []  # closed split files: path, start, end, count
+        self._file_start: int | None = None  # first message time of the open file
+        self._file_end = 0
+        self._file_count = 0
+        self._qos_text: dict[str, str] = {}
         self.chunk_size = chunk_size
         self.chunk_interval = chunk_interval
         self._writer: Writer | None = None
@@ -237,6 +256,16 @@ class BagWriter:
     def mcap_path(self) -> Path:
         """The MCAP file inside the bag folder."""
         return self.path / f"{self.path.name}.mcap"
+
+    @property
+    def splitting(self) -> bool:
+        """True when the bag is cut into files by duration or size."""
+        return self.max_duration_ns is not None or self.max_size is not None
+
+    @property
+    def files(self) -> list[Path]:
+        """The closed split files so far (the open one is :attr:`mcap_path`)."""
+        return [self.path / str(f["path"]) for f in self._files]
 
     @property
     def message_count(self) -> int:
@@ -339,6 +368,7 @@ class BagWriter:
         except Exception as error:  # rosbags raises WriterError or TypesysError
             raise BagError(f"{self.path}: cannot add topic {name!r} ({msgtype}): {error}") from None
         self._counts[name] = 0
+        self._qos_text[name] = _qos_text(qos)
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Append one CDR-serialised message of an added topic at ``timestamp_ns`` (ns)."""
@@ -350,6 +380,13 @@ class BagWriter:
         if timestamp_ns < 0:
             raise BagError(f"{self.path}: negative timestamp {timestamp_ns} ns on {topic!r}")
         assert self._storage is not None
+        if self._file_count and self.splitting and self._split_due(int(timestamp_ns)):
+            self._split()
+        if self._file_start is None:
+            self._file_start = int(timestamp_ns)
+        self._file_start = min(self._file_start, int(timestamp_ns))
+        self._file_end = max(self._file_end, int(timestamp_ns))
+        self._file_count += 1
         if not self._chunk_started:
             self._chunk_started = time.monotonic()
         writer.write(connection, int(timestamp_ns), data)
@@ -381,6 +418,41 @@ class BagWriter:
         self._chunk_started = 0.0
         self._flush_file()
 
+    def _split_due(self, timestamp_ns: int) -> bool:
+        assert self._storage is not None and self._file_start is not None
+        if self.max_duration_ns is not None and timestamp_ns - self._file_start >= self.max_duration_ns:
+            return True
+        return self.max_size is not None and self._storage.bio.tell() >= self.max_size
+
+    def _file_entry(self, name: str) -> dict[str, int | str]:
+        start = self._file_start or 0
+        return {"path": name, "start": start, "end": self._file_end, "count": self._file_count}
+
+    def _split(self) -> None:
+        """Close the open file (summary, footer) as NAME_<k>.mcap and go on in a new NAME.mcap."""
+        writer, storage = self._writer, self._storage
+        assert writer is not None and storage is not None
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.close(9, "")
+        name = f"{self.path.name}_{len(self._files)}.mcap"
+        os.replace(self.mcap_path, self.path / name)
+        self._files.append(self._file_entry(name))
+        fresh = McapWriter(self.path, writer.compression_mode)
+        fresh.compression, fresh.compressor = _compressor(self.compression)
+        added: set[str] = set()
+        for connection in writer.connections:
+            if connection.msgtype not in added:
+                fresh.add_msgtype(connection)
+                added.add(connection.msgtype)
+            fresh.add_connection(connection, self._qos_text[connection.topic])
+        writer.storage = fresh
+        self._storage = fresh
+        self._chunks_seen = 0
+        self._chunk_started = 0.0
+        self._file_start, self._file_end, self._file_count = None, 0, 0
+        self._flush_file()
+
     def flush_if_due(self) -> None:
         """Flush when the pending chunk is older than ``chunk_interval`` (call from a timer when idle)."""
         if self._storage is not None and self._chunk_started:
@@ -399,6 +471,11 @@ class BagWriter:
         except Exception as error:
             writer.abort()
             raise BagError(f"{self.path}: cannot close bag: {error}") from None
+        if self.splitting:
+            name = f"{self.path.name}_{len(self._files)}.mcap"
+            os.replace(self.mcap_path, self.path / name)
+            self._files.append(self._file_entry(name))
+            _write_split_metadata(self.path / "metadata.yaml", self._files)
 
     def _flush_file(self) -> None:
         assert self._storage is not None
@@ -412,6 +489,41 @@ class BagWriter:
             state = "closed" if self._closed else "not opened (use 'with BagWriter(path) as bag:')"
             raise BagError(f"{self.path}: writer {state}")
         return self._writer
+
+
+def _qos_text(qos: Sequence[Qos]) -> str:
+    """The offered_qos_profiles text of an MCAP channel, as rosbags writes it (format version 9)."""
+    from io import StringIO
+
+    from rosbags.rosbag2.metadata import dump_qos_v9
+    from ruamel.yaml import YAML
+
+    stream = StringIO()
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    yaml.dump(dump_qos_v9(list(qos)), stream)
+    return stream.getvalue().strip()
+
+
+def _write_split_metadata(metadata: Path, files: list[dict[str, int | str]]) -> None:
+    """Rewrite the single-file metadata.yaml that rosbags wrote into one that lists every split file."""
+    import yaml
+
+    document = yaml.safe_load(metadata.read_text(encoding="utf-8"))
+    info = document["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = [str(f["path"]) for f in files]
+    info["files"] = [
+        {
+            "path": str(f["path"]),
+            "starting_time": {"nanoseconds_since_epoch": int(f["start"])},
+            "duration": {"nanoseconds": max(0, int(f["end"]) - int(f["start"]))},
+            "message_count": int(f["count"]),
+        }
+        for f in files
+    ]
+    tmp = metadata.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
+    os.replace(tmp, metadata)
 
 
 def _compressor(name: str) -> tuple[str, Any]:
@@ -467,8 +579,8 @@ class BagReader:
                 if "magic" in detail or "runcated" in detail:
                     detail = f"truncated or damaged .mcap file ({detail})"
                 raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
-            mcap = source if source.is_file() else _single_mcap(source)
-            self._recovered = _recover_mcap(mcap, self.path)
+            files = [source] if source.is_file() else _mcap_files(source)
+            self._recovered = _recover_mcap(files, self.path)
             self.info = self._recovered_info()
             LOG.warning(
                 "%s: recording was not closed (no MCAP summary); recovered %d messages from complete chunks",
@@ -489,7 +601,8 @@ class BagReader:
             raise BagError(f"{self.path}: not a bag folder or .mcap file")
         if (self.path / "metadata.yaml").is_file():
             return self.path, True
-        return _single_mcap(self.path), False
+        files = _mcap_files(self.path)
+        return (files[0] if len(files) == 1 else self.path), False
 
     def _reader_info(self, reader: AnyReader) -> BagInfo:
         counts: dict[str, int] = {}
@@ -608,16 +721,23 @@ def _has_mcap_magic(path: Path) -> bool:
         return False
 
 
-def _single_mcap(folder: Path) -> Path:
-    """The one .mcap file of a folder without metadata.yaml; raises BagError otherwise."""
+def _mcap_files(folder: Path) -> list[Path]:
+    """The .mcap files of a folder without metadata.yaml, in recording order: the closed split files
+    NAME_0, NAME_1, ... then the open NAME.mcap; raises BagError when there is none."""
     files = sorted(folder.glob("*.mcap"))
     if not files:
         raise BagError(f"{folder}: not a rosbag2 bag (no metadata.yaml and no .mcap file)")
-    if len(files) > 1:
-        raise BagError(f"{folder}: no metadata.yaml and {len(files)} .mcap files; open one of them")
-    if not _has_mcap_magic(files[0]):
-        raise BagCorruptError(f"{files[0]}: not an MCAP file (no MCAP magic)")
-    return files[0]
+    for path in files:
+        if not _has_mcap_magic(path):
+            raise BagCorruptError(f"{path}: not an MCAP file (no MCAP magic)")
+
+    def order(path: Path) -> tuple[int, int, str]:
+        stem, _, index = path.stem.rpartition("_")
+        if stem == folder.name and index.isdigit():
+            return (0, int(index), "")
+        return (1 if path.stem == folder.name else 2, 0, path.name)
+
+    return sorted(files, key=order)
 
 
 class _Limited:
@@ -716,14 +836,15 @@ def _scan_mcap(mcap: Path, bag: Path) -> _Scan:
     return _Scan(schemas, channels, messages, chunks, compression or "", end, size)
 
 
-def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
-    """Messages of every complete record of an MCAP file without summary, in time order."""
-    scan = _scan_mcap(mcap, bag)
-    if not scan.channels:
+def _recover_mcap(files: Sequence[Path], bag: Path) -> list[BagMessage]:
+    """Messages of every complete record of MCAP files (the last without summary), in time order."""
+    scans = [_scan_mcap(mcap, bag) for mcap in files]
+    if not any(scan.channels for scan in scans):
+        names = ", ".join(f.name for f in files)
         raise BagCorruptError(
-            f"{bag}: truncated MCAP file {mcap.name} with no complete chunk (nothing to recover)"
+            f"{bag}: truncated MCAP file {names} with no complete chunk (nothing to recover)"
         )
-    return scan.messages
+    return list(heapq.merge(*(scan.messages for scan in scans), key=_time))
 
 
 def _time(message: BagMessage) -> int:
@@ -762,12 +883,13 @@ def is_healthy(path: str | os.PathLike[str]) -> bool:
         return False
 
 
-def _bag_mcap(path: Path) -> Path:
-    """The .mcap of a bag folder (the one metadata.yaml names, else the only one) or the file itself."""
+def _bag_mcaps(path: Path) -> list[Path]:
+    """The .mcap files of a bag folder (those metadata.yaml names, else all, in recording order) or the
+    file itself."""
     if path.is_file():
         if not _has_mcap_magic(path):
             raise BagCorruptError(f"{path}: not an MCAP file (no MCAP magic)")
-        return path
+        return [path]
     if not path.is_dir():
         raise BagError(f"{path}: no such bag")
     metadata = path / "metadata.yaml"
@@ -779,9 +901,9 @@ def _bag_mcap(path: Path) -> Path:
             files = document["rosbag2_bagfile_information"]["relative_file_paths"]
         except (yaml.YAMLError, KeyError, TypeError):
             files = []
-        if len(files) == 1 and (path / files[0]).is_file():
-            return path / files[0]
-    return _single_mcap(path)
+        if files and all((path / name).is_file() for name in files):
+            return [path / name for name in files]
+    return _mcap_files(path)
 
 
 def reindex(
@@ -810,10 +932,20 @@ def reindex(
             f"{path}: a healthy bag (MCAP summary and metadata.yaml present), nothing to reindex "
             "(--force rewrites it anyway)"
         )
-    mcap = _bag_mcap(path)
-    scan = _scan_mcap(mcap, path)
+    files = _bag_mcaps(path)
+    scans = [_scan_mcap(mcap, path) for mcap in files]
+    scan = _Scan(
+        {k: v for x in scans for k, v in x.schemas.items()},
+        {k: v for x in scans for k, v in x.channels.items()},
+        list(heapq.merge(*(x.messages for x in scans), key=_time)),
+        sum(x.chunks for x in scans),
+        next((x.compression for x in scans if x.chunks), ""),
+        sum(x.complete_bytes for x in scans),
+        sum(x.file_bytes for x in scans),
+    )
     if not scan.channels:
-        raise BagCorruptError(f"{path}: MCAP file {mcap.name} has no complete chunk (nothing to recover)")
+        names = ", ".join(f.name for f in files)
+        raise BagCorruptError(f"{path}: MCAP file {names} has no complete chunk (nothing to recover)")
     chosen = compression or {"zstd": "zstd", "lz4": "lz4"}.get(scan.compression, "none")
     target = Path(output) if output is not None else path
     name = target.stem if target.suffix == ".mcap" else target.name

@@ -46,6 +46,20 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_COMPRESSION,
         help=f"chunk compression (default {DEFAULT_COMPRESSION})",
     )
+    rec.add_argument(
+        "--max-duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="split into a new file every S seconds of recording (like ros2 bag record --max-bag-duration)",
+    )
+    rec.add_argument(
+        "--max-size",
+        type=_size,
+        default=None,
+        metavar="BYTES",
+        help="split into a new file at this size, e.g. 500M (like --max-bag-size)",
+    )
     rec.set_defaults(func=run_record)
 
     ply = subparsers.add_parser(
@@ -72,6 +86,18 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     ply.set_defaults(func=run_play)
 
 
+def _size(text: str) -> int:
+    """'4096', '64K', '500M', '2G' -> bytes."""
+    units = {"K": 1024, "M": 1024**2, "G": 1024**3}
+    try:
+        value = text.strip().upper().removesuffix("B")
+        if value and value[-1] in units:
+            return int(float(value[:-1]) * units[value[-1]])
+        return int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a size (bytes, or with K/M/G)") from None
+
+
 def _progress_wanted() -> bool:
     return sys.stderr.isatty()
 
@@ -84,6 +110,10 @@ def run_record(args: argparse.Namespace) -> int:
         raise ParameterError(f"--duration {args.duration} must be > 0 s")
     if not args.chunk_interval > 0:
         raise ParameterError(f"--chunk-interval {args.chunk_interval} must be > 0 s")
+    if args.max_duration is not None and not args.max_duration > 0:
+        raise ParameterError(f"--max-duration {args.max_duration} must be > 0 s")
+    if args.max_size is not None and args.max_size < 4096:
+        raise ParameterError(f"--max-size {args.max_size} must be at least 4096 bytes")
     recorder = _import_ros("recorder")
     tty = _progress_wanted()
     try:
@@ -95,6 +125,8 @@ def run_record(args: argparse.Namespace) -> int:
             use_sim_time=args.use_sim_time,
             chunk_interval=args.chunk_interval,
             compression=args.compression,
+            max_duration=args.max_duration,
+            max_size=args.max_size,
             progress=recorder.terminal_progress if tty else None,
         )
     except BagError as error:

@@ -211,12 +211,15 @@ def record(
     use_sim_time: bool = False,
     chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
     compression: str = DEFAULT_COMPRESSION,
+    max_duration: float | None = None,
+    max_size: int | None = None,
     progress: Callable[[RecordStats, Sequence[str]], None] | None = None,
 ) -> RecordStats:
     """Record ``topics`` ('NAME' or 'NAME:pkg/msg/Type') into the new bag ``path`` until a stop.
 
     Stops on SIGINT/SIGTERM, after ``duration`` s (wall clock, from the start), or after ``max_messages``.
-    ``compression``: chunk compression (see :data:`~.bagio.COMPRESSIONS`).
+    ``compression``: chunk compression (see :data:`~.bagio.COMPRESSIONS`); ``max_duration`` [s of message
+    time] and ``max_size`` [bytes] split the bag into files as rosbag2 does (see :class:`BagWriter`).
     ``progress(stats, waiting_topics)`` is called about twice a second. Returns what was recorded.
     Must run in the main thread (it installs signal handlers); initialises its own rclpy context.
     """
@@ -235,7 +238,13 @@ def record(
     stats = RecordStats()
     with (
         StopFlag() as stop,
-        BagWriter(path, chunk_interval=chunk_interval, compression=compression) as writer,
+        BagWriter(
+            path,
+            chunk_interval=chunk_interval,
+            compression=compression,
+            max_duration=max_duration,
+            max_size=max_size,
+        ) as writer,
     ):
         context = Context()
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
