@@ -12,6 +12,13 @@ from .core import SimulationResult
 ARCMIN = 60.0 * 180.0 / np.pi  # rad -> arcmin
 
 
+def no_wrap(t: np.ndarray, degrees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angles in [0, 360) with a NaN inserted at each 0/360 crossing, so a plot draws no wrap line."""
+    values = np.mod(np.asarray(degrees, dtype=float), 360.0)
+    breaks = np.nonzero(np.abs(np.diff(values)) > 180.0)[0] + 1
+    return np.insert(np.asarray(t, dtype=float), breaks, np.nan), np.insert(values, breaks, np.nan)
+
+
 def _pyplot():  # noqa: ANN202 - matplotlib module
     import matplotlib
 
@@ -39,12 +46,14 @@ def plot_simulations(
             ax.plot(minutes, result.x[j] * ARCMIN, label=label or None)
         axes.flat[4].plot(minutes, np.degrees(result.alpha), label=f"α {label}")
         axes.flat[4].plot(minutes, np.degrees(result.alpha_star), "--", label=f"α* {label}")
-        axes.flat[5].plot(minutes, np.degrees(result.course), label=label or None)
+        axes.flat[5].plot(*no_wrap(minutes, np.degrees(result.course)), label=label or None)
     for j, ax in enumerate(axes.flat[:4]):
         ax.set_ylabel(f"{names[j]} [arcmin]")
         ax.grid(True, alpha=0.3)
     axes.flat[4].set_ylabel("α, α* [deg]")
     axes.flat[5].set_ylabel("course ψ [deg]")
+    axes.flat[5].set_ylim(0, 360)
+    axes.flat[5].set_yticks(range(0, 361, 90))
     for ax in axes.flat[4:]:
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("t [min]")

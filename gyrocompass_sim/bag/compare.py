@@ -39,6 +39,7 @@ from ..core import (
 )
 from ..core.params import CompassParameters
 from ..core.recorded import RecordedMotion
+from ..plots import no_wrap
 from .bagio import BagError, bag_info, deserialize, fully_qualified, read_bag
 
 NS = 1_000_000_000
@@ -101,6 +102,8 @@ class Recording:
     meta: dict[str, str]
     flagged: int = 0
     """Outputs the node flagged invalid (heading variance ≥ FLAGGED_VARIANCE), left out of the checks."""
+    flagged_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Stamps [s] of the flagged outputs (shaded in the plots)."""
 
     @property
     def speed_max(self) -> float:
@@ -176,6 +179,7 @@ def load(path: str | Path, fix_topic: str = "fix", vel_topic: str = "vel") -> Re
         diag=diag,
         meta=meta,
         flagged=dev_all - len(dev_a),
+        flagged_t=np.array(sorted(flagged)),
     )
 
 
@@ -196,6 +200,8 @@ class Check:
     passed: bool | None
     unit: str
     note: str = ""
+    figures: dict[str, float] = field(default_factory=dict)
+    """Every number of the note, by name with its unit in the name (``peak_x1_rad`` ...), for summary.json."""
 
 
 @dataclass
@@ -214,13 +220,33 @@ class Report:
 
     def summary(self) -> dict[str, Any]:
         """The JSON summary (``summary.json``)."""
+        figures: dict[str, float] = {}
+        for check in self.checks:
+            figures.update(check.figures)
         return {
             "bags": self.bags,
             "kind": self.kind,
             "passed": self.passed,
-            "checks": [asdict(c) for c in self.checks],
+            "context": dict(self.series.get("context", {})),
+            "figures": {k: _number(v) for k, v in figures.items()},
+            "checks": [_check_dict(c) for c in self.checks],
             "tolerances": {k: {"value": v, "reason": r} for k, (v, r) in TOLERANCES.items()},
         }
+
+
+def _check_dict(check: Check) -> dict[str, Any]:
+    """A check for summary.json: numbers as JSON numbers (NaN as null)."""
+    out = asdict(check)
+    out["value"] = _number(check.value)
+    out["tolerance"] = None if check.tolerance is None else _number(check.tolerance)
+    out["figures"] = {k: _number(v) for k, v in check.figures.items()}
+    return out
+
+
+def _number(value: float) -> float | None:
+    """A JSON number (None for NaN/inf, which JSON has no number for)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 def _interp_inputs(rec: Recording, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -246,6 +272,7 @@ def check_velocity_deviation(rec: Recording, params: CompassParameters, report: 
             error <= tol,
             "rad",
             f"max |α*| {np.max(np.abs(theory)):.4g} rad",
+            {"max_abs_alpha_star_rad": float(np.max(np.abs(theory))), "velocity_deviation_error_rad": error},
         )
     )
     report.series["alpha_star"] = (t, rec.alpha_star[inside], theory)
@@ -289,6 +316,7 @@ def check_ballistic(rec: Recording, params: CompassParameters, report: Report) -
             error <= tol,
             "rad",
             f"peak |x1| {peak * ARCMIN:.2f}′, max difference {error * ARCMIN:.3f}′",
+            {"peak_abs_x1_rad": peak, "ballistic_error_rad": error, "ballistic_tolerance_rad": tol},
         )
     )
     report.series["ballistic"] = {"t": rec.dev_t, "recorded": rec.ballistic, "nonlinear": nonlinear}
@@ -300,6 +328,7 @@ def check_ballistic(rec: Recording, params: CompassParameters, report: Report) -
     first = float(rec.dev_t[np.argmax(departure)] - rec.dev_t[0]) if departure.any() else float("nan")
     rms = float(np.sqrt(np.mean((linear - nonlinear) ** 2)))
     x4 = rec.diag["delta_rad"] - rec.diag["delta_star_rad"] if rec.diag_t.size else np.zeros(1)
+    x4_max = float(np.max(np.abs(x4))) if x4.size else 0.0
     report.checks.append(
         Check(
             "linear theory (4.3) vs nonlinear, RMS of x1 difference",
@@ -314,6 +343,7 @@ def check_ballistic(rec: Recording, params: CompassParameters, report: Report) -
                 if departure.any()
                 else "stays within 10 % of the peak throughout"
             ),
+            {"linear_rms_difference_rad": rms, "linear_departs_after_s": first, "max_abs_x4_rad": x4_max},
         )
     )
 
@@ -348,6 +378,10 @@ def check_fixed_foundation(rec: Recording, params: CompassParameters, report: Re
                 "relative",
                 f"measured period {2 * math.pi / nearest / 60:.3f} min, "
                 f"theory {2 * math.pi / theory / 60:.3f} min",
+                {
+                    f"{label.split()[0]}_measured_period_s": 2 * math.pi / nearest,
+                    f"{label.split()[0]}_theory_period_s": 2 * math.pi / theory,
+                },
             )
         )
     report.series["free"] = {"t": rec.dev_t, "x1": rec.ballistic}
@@ -398,6 +432,7 @@ def check_variance(
                 worst <= tol,
                 "|ratio − 1|",
                 "ratios " + ", ".join(f"{v:.2f}" for v in ratio),
+                {f"x{j + 1}_variance_ratio_{k}": float(v) for k, v in enumerate(ratio)},
             )
         )
     report.series["variance"] = {"t": grid - started, "sample": variance, "theory": theory}
@@ -418,6 +453,12 @@ def compare(
         if not torque_psd_z > 0:
             raise ParameterError("--torque-psd must be > 0 to compare a set of bags with (6.9)")
         report = Report([str(b) for b in bags], "random torque set")
+        report.series["context"] = {
+            "compass": recs[0].meta.get("compass", compass or "roitenberg1964"),
+            "epsilon_deg": float(recs[0].meta["epsilon_deg"]) if "epsilon_deg" in recs[0].meta else None,
+            "latitude_deg": float(np.degrees(np.mean(recs[0].latitude))),
+            "manoeuvre": f"random torque, {len(recs)} bags",
+        }
         check_variance(recs, params, torque_psd_z, report)
         return report
     rec = recs[0]
@@ -428,9 +469,25 @@ def compare(
     else:
         kind = "under way"
     report = Report([str(rec.path)], kind)
+    report.series["context"] = {
+        "compass": recs[0].meta.get("compass", compass or "roitenberg1964"),
+        "epsilon_deg": float(recs[0].meta["epsilon_deg"]) if "epsilon_deg" in recs[0].meta else None,
+        "latitude_deg": float(np.degrees(np.mean(rec.latitude))),
+        "manoeuvre": kind,
+        "correction": recs[0].meta.get("correction", "off"),
+    }
     if rec.flagged:
+        outputs = rec.flagged + rec.dev_t.size
         report.checks.append(
-            Check("outputs flagged invalid by the node (left out)", rec.flagged, None, None, "messages")
+            Check(
+                "outputs flagged invalid by the node (left out)",
+                rec.flagged,
+                None,
+                None,
+                "messages",
+                f"{100 * rec.flagged / outputs:.1f} % of {outputs}",
+                {"flagged_outputs": rec.flagged, "flagged_fraction": rec.flagged / outputs},
+            )
         )
     check_velocity_deviation(rec, params, report)
     if kind == "fixed foundation":
@@ -440,6 +497,8 @@ def compare(
     if kind == "space gyrocompass":
         check_space(rec, report)
     report.series["diag"] = {"t": rec.diag_t, **rec.diag}
+    report.series["total"] = {"t": rec.dev_t, "total": rec.total, "flagged_t": rec.flagged_t}
+    report.series["course"] = {"t": rec.vel_t, "cog": np.arctan2(rec.v_east, rec.v_north) % (2 * math.pi)}
     return report
 
 
@@ -472,6 +531,111 @@ def write_report(report: Report, directory: str | Path) -> Path:
     return path
 
 
+COLOURS = {
+    "recorded": "C0",  # what the node published
+    "theory": "C1",  # (3.3), the re-simulation: the reference the check compares with
+    "linear": "C2",  # linear theory (4.3)
+    "course": "C7",
+    "beta": "C4",
+    "gamma": "C5",
+    "x4": "C6",
+    "flagged": "0.8",  # shading of the spans the node flagged invalid
+}
+"""One colour per meaning, the same in every panel of a report."""
+
+
+def _title(report: Report, what: str) -> str:
+    context = report.series.get("context", {})
+    compass = context.get("compass", "?")
+    epsilon = context.get("epsilon_deg")
+    latitude = context.get("latitude_deg")
+    parts = [f"{compass}" + (f" (ε = {epsilon:.2f}°)" if epsilon is not None else "")]
+    if latitude is not None:
+        parts.append(f"φ = {abs(latitude):.2f}° {'N' if latitude >= 0 else 'S'}")
+    parts.append(str(context.get("manoeuvre", report.kind)))
+    if context.get("correction"):
+        parts.append(f"correction {context['correction']}")
+    return f"{what}: " + ", ".join(parts)
+
+
+def _flagged_spans(t: np.ndarray, flagged: np.ndarray) -> list[tuple[float, float]]:
+    """Spans [s] of consecutive flagged output stamps (at most 200: the closest ones merged)."""
+    if not flagged.size:
+        return []
+    step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    flagged = np.sort(flagged)
+    starts = [0, *list(np.nonzero(np.diff(flagged) > 1.5 * step)[0] + 1)]
+    ends = [*[s - 1 for s in starts[1:]], flagged.size - 1]
+    spans = [
+        (float(flagged[a]) - step / 2, float(flagged[b]) + step / 2)
+        for a, b in zip(starts, ends, strict=True)
+    ]
+    while len(spans) > 200:
+        gaps = [spans[i + 1][0] - spans[i][1] for i in range(len(spans) - 1)]
+        i = int(np.argmin(gaps))
+        spans[i : i + 2] = [(spans[i][0], spans[i + 1][1])]
+    return spans
+
+
+def _shade(ax: Any, spans: list[tuple[float, float]], t0: float, label: bool = True) -> None:
+    for k, (a, b) in enumerate(spans):
+        text = "flagged invalid by the node" if label and k == 0 else None
+        ax.axvspan((a - t0) / 60, (b - t0) / 60, color=COLOURS["flagged"], alpha=0.6, lw=0, label=text)
+
+
+def _annotate_peaks(ax: Any, minutes: np.ndarray, values: np.ndarray, unit: str) -> None:
+    finite = np.isfinite(values)
+    if not finite.any():
+        return
+    top, bottom = int(np.nanargmax(values)), int(np.nanargmin(values))
+    both = values[top] > 0 > values[bottom]
+    peaks = {top, bottom} if both else {top if abs(values[top]) >= abs(values[bottom]) else bottom}
+    for index in peaks:
+        ax.annotate(
+            f"{values[index]:+.3g}{unit} at {minutes[index]:.1f} min",
+            (minutes[index], values[index]),
+            textcoords="offset points",
+            xytext=(6, 6 if values[index] >= 0 else -14),
+            fontsize=8,
+            arrowprops={"arrowstyle": "-", "lw": 0.5},
+        )
+
+
+def _heading_panel(report: Report, ax: Any) -> None:
+    """Published − true heading [deg] against the theory with its tolerance band, flagged spans shaded."""
+    total = report.series["total"]
+    t, recorded = total["t"], total["total"]
+    t0 = float(t[0])
+    minutes = (t - t0) / 60
+    _shade(ax, _flagged_spans(t, total["flagged_t"]), t0)
+    correction = report.series.get("context", {}).get("correction", "off")
+    if "alpha_star" in report.series and "ballistic" in report.series and correction != "manual":
+        # the node publishes indicated − correction: with 'auto' the correction is α*, what remains is x1
+        t_star, _, theory_star = report.series["alpha_star"]
+        b = report.series["ballistic"]
+        theory = b["nonlinear"] + (0.0 if correction == "auto" else np.interp(t, t_star, theory_star))
+        label = "re-simulated x1 (α* corrected)" if correction == "auto" else "(3.3) + re-simulated x1"
+        band = TOLERANCES["velocity_deviation_rad"][0] + next(
+            (c.tolerance for c in report.checks if c.name.startswith("ballistic") and c.tolerance), 0.0
+        )
+        ax.fill_between(
+            minutes,
+            np.degrees(theory - band),
+            np.degrees(theory + band),
+            color=COLOURS["theory"],
+            alpha=0.25,
+            lw=0,
+            label=f"tolerance band ±{np.degrees(band):.3g}°",
+        )
+        ax.plot(minutes, np.degrees(theory), "--", color=COLOURS["theory"], lw=1, label=label)
+    ax.plot(minutes, np.degrees(recorded), color=COLOURS["recorded"], lw=1, label="published − true heading")
+    _annotate_peaks(ax, minutes, np.degrees(recorded), "°")
+    ax.set_ylabel("heading error, published − true [deg]")
+    ax.set_xlabel("time since the first output [min]")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(True, alpha=0.3)
+
+
 def _plots(report: Report, out: Path) -> list[Path]:
     import matplotlib
 
@@ -480,26 +644,59 @@ def _plots(report: Report, out: Path) -> list[Path]:
 
     paths = []
     series = report.series
+    if "total" in series and series["total"]["t"].size:
+        fig, ax = plt.subplots(figsize=(10, 4.5))
+        _heading_panel(report, ax)
+        ax.set_title(_title(report, "Heading error"), fontsize=10)
+        fig.tight_layout()
+        paths.append(out / "heading.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
     if "ballistic" in series or "alpha_star" in series:
-        fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
+        t_start = (
+            float(series["ballistic"]["t"][0]) if "ballistic" in series else float(series["alpha_star"][0][0])
+        )
+        if "course" in series:
+            c = series["course"]
+            x, y = no_wrap((c["t"] - t_start) / 60, np.degrees(c["cog"]))
+            axes[0].plot(x, y, color=COLOURS["course"], lw=1, label="course over ground (from vel)")
+            axes[0].set_ylim(0, 360)
+            axes[0].set_yticks(range(0, 361, 90))
+            axes[0].set_ylabel("course over ground [deg]")
+            axes[0].legend(fontsize=8)
         if "alpha_star" in series:
             t, recorded, theory = series["alpha_star"]
-            axes[0].plot((t - t[0]) / 60, np.degrees(recorded), label="recorded heading/deviation.x")
-            axes[0].plot((t - t[0]) / 60, np.degrees(theory), "--", label="(3.3) from recorded inputs")
-            axes[0].set_ylabel("velocity deviation α* [deg]")
-            axes[0].legend(fontsize=8)
+            minutes = (t - t_start) / 60
+            axes[1].plot(
+                minutes, np.degrees(recorded), color=COLOURS["recorded"], label="recorded heading/deviation.x"
+            )
+            axes[1].plot(
+                minutes, np.degrees(theory), "--", color=COLOURS["theory"], label="(3.3) from recorded inputs"
+            )
+            axes[1].set_ylabel("velocity deviation α* [deg]")
+            axes[1].legend(fontsize=8)
         if "ballistic" in series:
             b = series["ballistic"]
-            minutes = (b["t"] - b["t"][0]) / 60
-            axes[1].plot(minutes, b["recorded"] * ARCMIN, label="recorded x1")
-            axes[1].plot(minutes, b["nonlinear"] * ARCMIN, "--", label="re-simulation (1.25)")
+            minutes = (b["t"] - t_start) / 60
+            axes[2].plot(minutes, b["recorded"] * ARCMIN, color=COLOURS["recorded"], label="recorded x1")
+            axes[2].plot(
+                minutes, b["nonlinear"] * ARCMIN, "--", color=COLOURS["theory"], label="re-simulation (1.25)"
+            )
             if "linear" in b:
-                axes[1].plot(minutes, b["linear"] * ARCMIN, ":", label="linear theory (4.3)")
-            axes[1].set_ylabel("ballistic deviation x1 [arcmin]")
-            axes[1].legend(fontsize=8)
-        axes[1].set_xlabel("t [min]")
+                axes[2].plot(
+                    minutes, b["linear"] * ARCMIN, ":", color=COLOURS["linear"], label="linear theory (4.3)"
+                )
+            axes[2].set_ylabel("ballistic deviation x1 [arcmin]")
+            axes[2].legend(fontsize=8)
+        if "total" in series:
+            spans = _flagged_spans(series["total"]["t"], series["total"]["flagged_t"])
+            for ax in axes:
+                _shade(ax, spans, t_start, label=False)
+        axes[2].set_xlabel("time since the first output [min]")
         for ax in axes:
             ax.grid(True, alpha=0.3)
+        axes[0].set_title(_title(report, "Course and deviations"), fontsize=10)
         fig.tight_layout()
         paths.append(out / "deviations.png")
         fig.savefig(paths[-1], dpi=100)
@@ -507,11 +704,12 @@ def _plots(report: Report, out: Path) -> list[Path]:
     if "free" in series:
         fig, ax = plt.subplots(figsize=(10, 4))
         f = series["free"]
-        ax.plot((f["t"] - f["t"][0]) / 60, f["x1"] * ARCMIN)
-        ax.set_xlabel("t [min]")
-        ax.set_ylabel("x1 [arcmin]")
+        ax.plot((f["t"] - f["t"][0]) / 60, f["x1"] * ARCMIN, color=COLOURS["recorded"], label="recorded x1")
+        ax.set_xlabel("time since the first output [min]")
+        ax.set_ylabel("ballistic deviation x1 [arcmin]")
+        ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
-        ax.set_title("Free oscillation on a fixed foundation")
+        ax.set_title(_title(report, "Free oscillation on a fixed foundation"), fontsize=10)
         fig.tight_layout()
         paths.append(out / "free_oscillation.png")
         fig.savefig(paths[-1], dpi=100)
@@ -520,11 +718,14 @@ def _plots(report: Report, out: Path) -> list[Path]:
         v = series["variance"]
         fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
         for j, ax in enumerate(axes.flat):
-            ax.plot(v["t"] / 60, v["sample"][j], "o", label="sample over bags")
-            ax.plot(v["t"] / 60, v["theory"][j], "-", label="(6.9)")
-            ax.set_ylabel(f"var x{j + 1} [rad²]")
+            ax.plot(v["t"] / 60, v["sample"][j], "o", color=COLOURS["recorded"], label="sample over bags")
+            ax.plot(v["t"] / 60, v["theory"][j], "-", color=COLOURS["theory"], label="(6.9)")
+            ax.set_ylabel(f"variance of x{j + 1} [rad²]")
             ax.grid(True, alpha=0.3)
+        for ax in axes[1]:
+            ax.set_xlabel("time since the compass started [min]")
         axes.flat[0].legend(fontsize=8)
+        fig.suptitle(_title(report, "Variance over bags"), fontsize=10)
         fig.tight_layout()
         paths.append(out / "variance.png")
         fig.savefig(paths[-1], dpi=100)
@@ -533,13 +734,15 @@ def _plots(report: Report, out: Path) -> list[Path]:
     if diag is not None and diag["t"].size:
         fig, ax = plt.subplots(figsize=(10, 4))
         minutes = (diag["t"] - diag["t"][0]) / 60
-        ax.plot(minutes, diag["beta_rad"] * ARCMIN, label="β")
-        ax.plot(minutes, diag["gamma_rad"] * ARCMIN, label="γ")
-        ax.plot(minutes, (diag["delta_rad"] - diag["delta_star_rad"]) * ARCMIN / 10, label="(δ − δ*)/10")
-        ax.set_ylabel("[arcmin]")
-        ax.set_xlabel("t [min]")
+        ax.plot(minutes, diag["beta_rad"] * ARCMIN, color=COLOURS["beta"], label="x2 = β")
+        ax.plot(minutes, diag["gamma_rad"] * ARCMIN, color=COLOURS["gamma"], label="x3 = γ")
+        x4 = (diag["delta_rad"] - diag["delta_star_rad"]) * ARCMIN / 10
+        ax.plot(minutes, x4, color=COLOURS["x4"], label="x4 / 10 = (δ − δ*)/10")
+        ax.set_ylabel("gyrosphere angles [arcmin]")
+        ax.set_xlabel("time since the first diagnostics [min]")
         ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
+        ax.set_title(_title(report, "Gyrosphere tilt and housing angle"), fontsize=10)
         fig.tight_layout()
         paths.append(out / "gyrosphere.png")
         fig.savefig(paths[-1], dpi=100)
