@@ -559,7 +559,7 @@ def _title(report: Report, what: str) -> str:
 
 
 def _flagged_spans(t: np.ndarray, flagged: np.ndarray) -> list[tuple[float, float]]:
-    """Spans [s] of consecutive flagged output stamps (at most 200: the closest ones merged)."""
+    """Spans [s] of consecutive flagged output stamps (each stamp ± half an output interval)."""
     if not flagged.size:
         return []
     step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
@@ -570,10 +570,6 @@ def _flagged_spans(t: np.ndarray, flagged: np.ndarray) -> list[tuple[float, floa
         (float(flagged[a]) - step / 2, float(flagged[b]) + step / 2)
         for a, b in zip(starts, ends, strict=True)
     ]
-    while len(spans) > 200:
-        gaps = [spans[i + 1][0] - spans[i][1] for i in range(len(spans) - 1)]
-        i = int(np.argmin(gaps))
-        spans[i : i + 2] = [(spans[i][0], spans[i + 1][1])]
     return spans
 
 
@@ -628,7 +624,15 @@ def _heading_panel(report: Report, ax: Any) -> None:
             label=f"tolerance band ±{np.degrees(band):.3g}°",
         )
         ax.plot(minutes, np.degrees(theory), "--", color=COLOURS["theory"], lw=1, label=label)
-    ax.plot(minutes, np.degrees(recorded), color=COLOURS["recorded"], lw=1, label="published − true heading")
+    step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    breaks = np.nonzero(np.diff(t) > 1.5 * step)[0] + 1  # no line drawn across the flagged outputs
+    ax.plot(
+        np.insert(minutes, breaks, np.nan),
+        np.insert(np.degrees(recorded), breaks, np.nan),
+        color=COLOURS["recorded"],
+        lw=1,
+        label="published − true heading",
+    )
     _annotate_peaks(ax, minutes, np.degrees(recorded), "°")
     ax.set_ylabel("heading error, published − true [deg]")
     ax.set_xlabel("time since the first output [min]")
