@@ -317,3 +317,17 @@ def test_cli_output_checked_before_reading_and_overwrite(tmp_path):
     assert again.returncode == 0, again.stderr
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "new.mcap"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".new")]  # no temporary left
+
+
+def test_cli_unknown_heading_source_and_size_option(tmp_path):
+    log = write(tmp_path, "ok.nmea", [rmc(f"1200{s:02d}") for s in range(5)] + [nmea("HEHDT,98.5,T")])
+    result = run_cli("import", str(log), "--output", str(tmp_path / "b"), "--heading-source", "INHDT")
+    assert result.returncode == 2 and "no heading from INHDT (the logs have: HEHDT)" in result.stderr
+    ok = run_cli("import", str(log), "--output", str(tmp_path / "b"), "--heading-source", "hehdt")
+    assert ok.returncode == 0, ok.stderr
+    assert "1 heading/reference (HEHDT, true)" in ok.stdout
+    from gyrocompass_sim.bag.commands import _size
+
+    assert [_size(x) for x in ("4096", "64K", "1.5M", "2G", "500MB")] == [
+        4096, 65536, 1572864, 2 * 1024**3, 500 * 1024**2,
+    ]  # fmt: skip

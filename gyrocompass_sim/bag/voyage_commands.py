@@ -22,7 +22,7 @@ def _date(text: str) -> date:
 
 def cmd_import(args: argparse.Namespace) -> int:
     """Import navigation logs into a new bag (``fix``, ``vel``, ``heading/reference``)."""
-    from ..voyage import NothingUsable
+    from ..voyage import NothingUsable, VoyageError
     from .importer import import_logs
 
     try:
@@ -37,6 +37,8 @@ def cmd_import(args: argparse.Namespace) -> int:
         )
     except NothingUsable as error:
         raise ParameterError(f"nothing usable: {error}") from None
+    except VoyageError as error:
+        raise ParameterError(str(error)) from None
     except BagError as error:
         raise ParameterError(str(error)) from None
     for summary in result.voyage.inputs:

@@ -11,7 +11,7 @@ from datetime import date
 from pathlib import Path
 
 from .nmea_log import read_nmea
-from .policy import NothingUsable, Voyage, build_voyage
+from .policy import NothingUsable, Voyage, VoyageError, build_voyage
 from .records import Fix, Heading, InputSummary, Record, Velocity
 from .tracks import read_csv, read_gpx, sniff_format
 
@@ -26,6 +26,7 @@ __all__ = [
     "Record",
     "Velocity",
     "Voyage",
+    "VoyageError",
     "build_voyage",
     "load_voyage",
     "read_log",

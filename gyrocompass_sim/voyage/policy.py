@@ -40,7 +40,11 @@ _FIX_ORDER = {"RMC": 0, "GGA": 1, "GLL": 2}
 _VEL_ORDER = {"RMC": 0, "VTG": 1}
 
 
-class NothingUsable(ValueError):
+class VoyageError(ValueError):
+    """The logs cannot make a voyage as asked (e.g. an unknown ``heading_source``); one line."""
+
+
+class NothingUsable(VoyageError):
     """No fix survived: the message is one line naming the inputs and why."""
 
 
@@ -187,7 +191,8 @@ def _dedupe(records: list, order: dict[str, int], account: _Account, what: str) 
 def build_voyage(
     parsed: Sequence[tuple[list[Record], InputSummary]], heading_source: str | None = None
 ) -> Voyage:
-    """Merge the parsed inputs into one voyage; raises :class:`NothingUsable` when no fix remains."""
+    """Merge the parsed inputs into one voyage; raises :class:`NothingUsable` when no fix remains and
+    :class:`VoyageError` when ``heading_source`` is not in the logs."""
     summaries = [summary for _, summary in parsed]
     account = _Account(summaries)
     records = [r for recs, _ in parsed for r in recs]
@@ -246,7 +251,7 @@ def build_voyage(
     primary: str | None = None
     others: dict[str, list[Heading]] = {}
     if heading_source is not None and heading_source.upper() not in by_source:
-        raise NothingUsable(
+        raise VoyageError(
             f"no heading from {heading_source} (the logs have: {', '.join(sorted(by_source)) or 'none'})"
         )
     if by_source:
