@@ -331,3 +331,10 @@ def test_cli_unknown_heading_source_and_size_option(tmp_path):
     assert [_size(x) for x in ("4096", "64K", "1.5M", "2G", "500MB")] == [
         4096, 65536, 1572864, 2 * 1024**3, 500 * 1024**2,
     ]  # fmt: skip
+
+
+def test_cr_only_and_crlf_line_ends(tmp_path):
+    lines = [rmc(f"1200{s:02d}") for s in range(4)]
+    cr = write(tmp_path, "cr.nmea", "\r".join(lines).encode())
+    crlf = write(tmp_path, "crlf.nmea", ("\r\n".join(lines) + "\r\n").encode())
+    assert len(load_voyage([cr]).fixes) == len(load_voyage([crlf]).fixes) == 4

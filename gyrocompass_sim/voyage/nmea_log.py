@@ -152,7 +152,8 @@ def read_nmea(path: Path, index: int, date_hint: date | None = None) -> tuple[li
     lines: list[_Line] = []
     with_checksum = 0
     no_checksum: list[_Line] = []
-    for number, raw in enumerate(data.split(b"\n"), start=1):
+    lines_raw = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n").split(b"\n")  # CRLF, LF or CR
+    for number, raw in enumerate(lines_raw, start=1):
         raw = raw.strip(b"\r\n\t \x00")
         if not raw:
             continue
