@@ -338,3 +338,18 @@ def test_cr_only_and_crlf_line_ends(tmp_path):
     cr = write(tmp_path, "cr.nmea", "\r".join(lines).encode())
     crlf = write(tmp_path, "crlf.nmea", ("\r\n".join(lines) + "\r\n").encode())
     assert len(load_voyage([cr]).fixes) == len(load_voyage([crlf]).fixes) == 4
+
+
+def test_imported_slice_replays_and_compares(tmp_path):
+    pytest.importorskip("rclpy", reason="replay needs the ROS message packages")
+    bag, out = tmp_path / "in", tmp_path / "out"
+    assert run_cli("import", str(SLICES / "avnav_slice.nmea"), "--output", str(bag)).returncode == 0
+    replayed = run_cli("replay", str(bag), "--output", str(out))
+    assert replayed.returncode == 0, replayed.stderr
+    from gyrocompass_sim.bag import bag_info
+
+    topics = {t.name: t.message_count for t in bag_info(out).topics}
+    assert topics["/heading"] > 0 and topics["/fix"] == bag_info(bag).topic("fix").message_count
+    compared = run_cli("compare", str(out), "--report", str(tmp_path / "report"))
+    assert compared.returncode in (0, 1), compared.stderr  # a verdict, not an error
+    assert (tmp_path / "report" / "summary.json").is_file()
