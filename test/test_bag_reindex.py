@@ -181,8 +181,9 @@ def test_sigkilled_recorder_reindexed_lost_vs_sent(tmp_path, monkeypatch):
     assert len(list(bag.glob("rec_*.mcap"))) >= 2  # 1-s files, closed as the next one began
     result = cli("reindex", str(bag))
     assert result.returncode == 0, result.stderr
-    summary = mcap_summary(bag / "rec.mcap")
-    kept = summary.statistics.message_count
+    kept = sum(mcap_summary(f).statistics.message_count for f in bag.glob("*.mcap"))
+    with AnyReader([bag]) as reader:
+        assert reader.message_count == kept
     lost = sent - kept
     print(f"\nSIGKILL + reindex: sent {sent}, kept {kept}, lost {lost} (chunks 0.2 s, files 1 s, 100 Hz)")
     assert 0 < kept <= sent
@@ -241,4 +242,15 @@ def test_killed_split_bag_loses_only_the_open_chunk(tmp_path):
     assert bag_info(bag).message_count == durable  # recovered, across the files
     result = reindex(bag)
     assert result.message_count == durable
-    assert mcap_summary(bag / "killed.mcap").statistics.message_count == durable
+    files = sorted(bag.glob("*.mcap"))  # kept split: the open file closed as the next one
+    assert [f.name for f in files] == [f"killed_{k}.mcap" for k in range(5)]
+    assert sum(mcap_summary(f).statistics.message_count for f in files) == durable
+    with AnyReader([bag]) as reader:
+        assert reader.message_count == durable
+    info = bag_info(bag)
+    assert not info.recovered and info.message_count == durable
+    xs = [deserialize(m).linear_acceleration.x for m in read_bag(bag)]
+    assert xs == [float(i) for i in range(durable)]
+    assert is_healthy(bag)
+    merged = reindex(bag, tmp_path / "merged", force=True)  # into a new bag: one file
+    assert merged.message_count == durable and len(list((tmp_path / "merged").glob("*.mcap"))) == 1

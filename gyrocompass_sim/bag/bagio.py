@@ -917,11 +917,11 @@ def reindex(
 
     Every message of every complete chunk is kept, with its channel, schema and recorded QoS; the cut
     chunk at the end (if any) is dropped. In place unless ``output`` (a new bag folder) is given; a bare
-    ``.mcap`` file is rewritten as a closed ``.mcap``. A healthy bag is refused (:class:`BagError`) unless
-    ``force``. ``compression`` of the new chunks: that of the recorded chunks unless given.
+    ``.mcap`` file is rewritten as a closed ``.mcap``; a split bag reindexed in place keeps its files (the
+    closed ones as they are, the open one closed as the next ``NAME_<k>.mcap``), into ``output`` it is
+    merged into one file. A healthy bag is refused (:class:`BagError`) unless ``force``. ``compression`` of
+    the new chunks: that of the recorded chunks unless given.
     """
-    from rosbags.rosbag2.metadata import parse_qos
-
     path = Path(path)
     if not os.path.lexists(path):
         raise BagError(f"{path}: no such bag")
@@ -934,6 +934,8 @@ def reindex(
         )
     files = _bag_mcaps(path)
     scans = [_scan_mcap(mcap, path) for mcap in files]
+    if output is None and path.is_dir() and len(files) > 1:
+        return _reindex_split(path, files, scans, compression)
     scan = _Scan(
         {k: v for x in scans for k, v in x.schemas.items()},
         {k: v for x in scans for k, v in x.channels.items()},
@@ -952,21 +954,8 @@ def reindex(
     workdir = Path(tempfile.mkdtemp(prefix=f".{name}.reindex-", dir=target.parent))
     try:
         new_bag = workdir / name
-        store = ros_typestore()
         with BagWriter(new_bag, compression=chosen, chunk_interval=3600.0) as writer:
-            for channel in sorted(scan.channels.values(), key=lambda c: c.id):
-                schema = scan.schemas.get(channel.schema_id)
-                if schema is None:
-                    continue
-                msgtype = normalize_msgtype(schema.name)
-                known = msgtype in store.fielddefs
-                writer.add_topic(
-                    channel.topic,
-                    msgtype,
-                    msgdef=None if known else schema.data.decode("utf-8", errors="replace"),
-                    rihs01=None if known else "",
-                    qos=parse_qos(channel.metadata.get("offered_qos_profiles", "")),
-                )
+            _write_topics(writer, scan)
             for message in scan.messages:
                 if fully_qualified(message.topic) in writer.topics:
                     writer.write(message.topic, message.timestamp_ns, message.data)
@@ -981,3 +970,130 @@ def reindex(
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     return ReindexResult(target, counts, scan.chunks, scan.file_bytes - scan.complete_bytes, chosen)
+
+
+def _mcap_closed(mcap: Path) -> bool:
+    """True when an MCAP file has its summary and footer (a split file closed before a crash)."""
+    from mcap.reader import make_reader
+
+    try:
+        with mcap.open("rb") as stream:
+            return make_reader(stream).get_summary() is not None
+    except Exception:  # the mcap reader raises its own errors (and struct/EOF ones) on an open file
+        return False
+
+
+def _write_topics(writer: BagWriter, scan: _Scan) -> None:
+    """Add the channels of ``scan`` to ``writer`` (types from the Jazzy store, else the recorded schema)."""
+    from rosbags.rosbag2.metadata import parse_qos
+
+    store = ros_typestore()
+    for channel in sorted(scan.channels.values(), key=lambda c: c.id):
+        schema = scan.schemas.get(channel.schema_id)
+        if schema is None:
+            continue
+        msgtype = normalize_msgtype(schema.name)
+        known = msgtype in store.fielddefs
+        writer.add_topic(
+            channel.topic,
+            msgtype,
+            msgdef=None if known else schema.data.decode("utf-8", errors="replace"),
+            rihs01=None if known else "",
+            qos=parse_qos(channel.metadata.get("offered_qos_profiles", "")),
+        )
+
+
+def _reindex_split(
+    path: Path, files: list[Path], scans: list[_Scan], compression: str | None
+) -> ReindexResult:
+    """Close the open file(s) of a split bag in place and write a metadata.yaml listing every file."""
+    import yaml
+    from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+
+    if not any(scan.channels for scan in scans):
+        raise BagCorruptError(f"{path}: no complete chunk in {len(files)} MCAP files (nothing to recover)")
+    used = {int(f.stem.rpartition("_")[2]) for f in files if f.stem.rpartition("_")[2].isdigit()}
+    index = max(used, default=-1) + 1
+    entries: list[tuple[str, _Scan]] = []
+    chosen = "none"
+    workdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.reindex-", dir=path.parent))
+    try:
+        for mcap, scan in zip(files, scans, strict=True):
+            if scan.compression:
+                chosen = compression or scan.compression
+            if _mcap_closed(mcap):
+                entries.append((mcap.name, scan))
+                continue
+            if not scan.messages:  # an open file with no complete chunk: nothing in it to keep
+                mcap.unlink()
+                continue
+            name = f"{path.name}_{index}.mcap"
+            index += 1
+            bag = workdir / path.name
+            with BagWriter(bag, compression=compression or chosen, chunk_interval=3600.0) as writer:
+                _write_topics(writer, scan)
+                for message in scan.messages:
+                    if fully_qualified(message.topic) in writer.topics:
+                        writer.write(message.topic, message.timestamp_ns, message.data)
+            os.replace(bag / f"{path.name}.mcap", path / name)
+            shutil.rmtree(bag)
+            if mcap.name != name:
+                mcap.unlink()
+            entries.append((name, scan))
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    store = ros_typestore()
+    counts: dict[str, int] = {}
+    topics: dict[str, dict[str, Any]] = {}
+    for _, scan in entries:
+        for channel in scan.channels.values():
+            schema = scan.schemas.get(channel.schema_id)
+            if schema is None or channel.topic in topics:
+                continue
+            msgtype = normalize_msgtype(schema.name)
+            topics[channel.topic] = {
+                "name": channel.topic,
+                "type": msgtype,
+                "serialization_format": channel.message_encoding or "cdr",
+                "offered_qos_profiles": dump_qos_v9(
+                    parse_qos(channel.metadata.get("offered_qos_profiles", ""))
+                ),
+                "type_description_hash": store.hash_rihs01(msgtype) if msgtype in store.fielddefs else "",
+            }
+        for message in scan.messages:
+            counts[message.topic] = counts.get(message.topic, 0) + 1
+    times = [m.timestamp_ns for _, scan in entries for m in scan.messages]
+    start, end = (min(times), max(times)) if times else (0, 0)
+
+    def span(scan: _Scan) -> dict[str, Any]:
+        t = [m.timestamp_ns for m in scan.messages] or [0]
+        return {
+            "starting_time": {"nanoseconds_since_epoch": min(t)},
+            "duration": {"nanoseconds": max(t) - min(t)},
+            "message_count": len(scan.messages),
+        }
+
+    document = {
+        "rosbag2_bagfile_information": {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "relative_file_paths": [name for name, _ in entries],
+            "duration": {"nanoseconds": end - start},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": len(times),
+            "topics_with_message_count": [
+                {"topic_metadata": meta, "message_count": counts.get(n, 0)} for n, meta in topics.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "files": [{"path": name, **span(scan)} for name, scan in entries],
+            "custom_data": None,
+            "ros_distro": "rosbags",
+        }
+    }
+    metadata = path / "metadata.yaml"
+    tmp = metadata.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
+    os.replace(tmp, metadata)
+    dropped = sum(scan.file_bytes - scan.complete_bytes for scan in scans)
+    return ReindexResult(path, counts, sum(scan.chunks for scan in scans), dropped, chosen)
