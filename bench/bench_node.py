@@ -31,7 +31,6 @@ DOMAIN_ID = 24
 ENV = {
     **os.environ,
     "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-    "ROS_LOCALHOST_ONLY": "1",
     "ROS_DOMAIN_ID": str(DOMAIN_ID),
 }
 os.environ.update(ENV)
@@ -41,7 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
-from gyrocompass_sim.ros.pipeline import stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import stamp_to_ns  # noqa: E402
 
 BIN = Path(sys.executable).parent
 TICKS_PER_S = os.sysconf("SC_CLK_TCK")

@@ -1,4 +1,4 @@
-"""Subcommands over the physics core: ``theory``, ``simulate``, ``montecarlo``.
+"""Subcommands over the physics core: ``theory``, ``simulate``, ``montecarlo``, ``settle``.
 
 Degrees on the command line (flags ending ``-deg``), SI elsewhere; CSV angles in radians unless the
 column ends in ``_deg``.
@@ -16,22 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from .core import (
-    Circulation,
     CompassParameters,
     MotionInput,
-    ParameterError,
     SimulationResult,
-    SteadyCourse,
-    course_change,
     equilibrium,
     fixed_foundation,
     monte_carlo,
     resolve,
     simulate,
-    speed_change,
 )
 from .core.motion import Scenario
 from .core.params import check_range
+from .core.scenarios import ScenarioSpec
 from .progress import Progress
 
 SIMULATE_COLUMNS = (
@@ -84,6 +80,9 @@ def _add_compass_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--angular-momentum", type=float, default=None, help="override 2B [N·m·s]")
     parser.add_argument("--spring-constant", type=float, default=None, help="override κ [N·m]")
     parser.add_argument("--pendulous-moment", type=float, default=None, help="override lP [N·m]")
+    from .cli_damping import add_damping_options  # DAMPING.md
+
+    add_damping_options(parser)
 
 
 def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, float]:
@@ -122,6 +121,10 @@ def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, floa
             )
     else:
         params = resolve(args.compass, math.radians(design_deg), epsilon=epsilon)
+    if hasattr(args, "damping"):
+        from .cli_damping import damping_from_args
+
+        params = params.with_damping(damping_from_args(args, params, math.radians(design_deg)))
     latitude = params.check_latitude(math.radians(latitude_deg), "--latitude-deg")
     return params, latitude
 
@@ -134,7 +137,10 @@ def cmd_theory(args: argparse.Namespace) -> int:
     motion = MotionInput(latitude, speed * math.sin(course), speed * math.cos(course))
     eq = equilibrium(motion, params)
     ff = fixed_foundation(latitude, params)
-    omega1_approx, omega2_approx = ff.approximate_frequencies()
+    omega1_approx, omega2_approx, approximation = ff.approximation()
+    null_reasons: dict[str, str] = {}
+    if omega1_approx is None:
+        null_reasons["omega1_approx_rad_s"] = null_reasons["omega2_approx_rad_s"] = approximation
     nu = params.earth.schuler_frequency
     result = {
         "compass": params.name,
@@ -153,6 +159,7 @@ def cmd_theory(args: argparse.Namespace) -> int:
         "omega2_rad_s": ff.omega2,
         "omega1_approx_rad_s": omega1_approx,
         "omega2_approx_rad_s": omega2_approx,
+        "omega_approx_equation": approximation if omega1_approx is not None else None,
         "period1_min": ff.period1 / 60.0,
         "period2_min": ff.period2 / 60.0,
         "schuler_period_min": 2 * math.pi / nu / 60.0,
@@ -160,30 +167,51 @@ def cmd_theory(args: argparse.Namespace) -> int:
         "spring_constant_Nm": params.spring_constant,
         "pendulous_moment_Nm": params.pendulous_moment,
     }
+    if omega1_approx is None:
+        null_reasons["omega_approx_equation"] = approximation
+    if params.damping is not None:
+        from .cli_damping import damped_theory
+
+        result.update(damped_theory(latitude, params, null_reasons))
+    else:
+        result["damping"] = "none"
+    for key, value in result.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            result[key] = None
+            null_reasons.setdefault(key, "not finite")
+    if null_reasons:
+        result["null_reasons"] = null_reasons
     json.dump(result, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0
 
 
+SCENARIO_FLAGS = {
+    "scenario": "--scenario",
+    "speed_mps": "--speed",
+    "course_deg": "--initial-course-deg",
+    "turn_rate_rad_s": "--turn-rate",
+    "final_speed_mps": "--final-speed",
+    "acceleration_mps2": "--acceleration",
+    "final_course_deg": "--final-course-deg",
+    "start_time_s": "--change-time",
+}
+"""The ``simulate`` flag of each :class:`ScenarioSpec` field."""
+
+
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """The ship-motion scenario selected on the command line."""
-    speed = check_range("--speed", args.speed, 0.0, None, unit=" m/s")
-    course = math.radians(check_range("--initial-course-deg", args.initial_course_deg, -360.0, 360.0))
-    change_time = check_range("--change-time", args.change_time, 0.0, None, unit=" s")
-    if args.scenario == "circulation":
-        turn_rate = check_range("--turn-rate", args.turn_rate, -1.0, 1.0, unit=" rad/s")
-        return Circulation(speed, course, turn_rate, change_time)
-    if args.scenario == "steady":
-        return SteadyCourse(speed, course)
-    if args.scenario == "speed-change":
-        final = check_range("--final-speed", args.final_speed, 0.0, None, unit=" m/s")
-        accel = check_range("--acceleration", args.acceleration, 0.0, None, low_open=True, unit=" m/s^2")
-        return speed_change(course, speed, final, accel, change_time)
-    if args.scenario == "course-change":
-        final = math.radians(check_range("--final-course-deg", args.final_course_deg, -360.0, 360.0))
-        rate = check_range("--turn-rate", abs(args.turn_rate), 0.0, 1.0, low_open=True, unit=" rad/s")
-        return course_change(speed, course, final, rate, change_time)
-    raise ParameterError(f"--scenario = {args.scenario!r} is not known")
+    """The ship-motion scenario selected on the command line (the core's one factory)."""
+    spec = ScenarioSpec(
+        scenario=args.scenario,
+        speed_mps=args.speed,
+        course_deg=args.initial_course_deg,
+        turn_rate_rad_s=args.turn_rate,
+        final_speed_mps=args.final_speed,
+        acceleration_mps2=args.acceleration,
+        final_course_deg=args.final_course_deg,
+        start_time_s=args.change_time,
+    )
+    return spec.build(SCENARIO_FLAGS)
 
 
 def _check_speed_has_equilibrium(
@@ -209,7 +237,14 @@ def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> No
 
 
 def simulation_rows(result: SimulationResult) -> np.ndarray:
-    """The rows of the ``simulate`` CSV (:data:`SIMULATE_COLUMNS`) for a result."""
+    """The rows of the ``simulate`` CSV: :data:`SIMULATE_COLUMNS`, then :data:`DAMPED_COLUMNS` if damped."""
+    if result.b_ns is not None and result.b_ew is not None and result.valve_open is not None:
+        damped = np.column_stack([result.b_ns, result.b_ew, result.valve_open.astype(float)])
+        return np.column_stack([_undamped_rows(result), damped])
+    return _undamped_rows(result)
+
+
+def _undamped_rows(result: SimulationResult) -> np.ndarray:
     return np.column_stack(
         [
             result.t,
@@ -238,6 +273,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
+    from .core.damping import Valve
+
     result = simulate(
         params,
         scenario,
@@ -251,9 +288,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         seed=args.seed,
         method=args.method,
         max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
+        valve=Valve(args.valve),
     )
     rows = simulation_rows(result)
-    write_csv(args.output, SIMULATE_COLUMNS, rows)
+    from .cli_damping import DAMPED_COLUMNS
+
+    header = SIMULATE_COLUMNS + (DAMPED_COLUMNS if params.damping is not None else ())
+    write_csv(args.output, header, rows)
     if args.plot:
         from .plots import plot_simulation
 
@@ -283,13 +324,18 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             step=step,
             progress=progress.update,
         )
-    theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
+    if params.damping is not None:  # (D.9): P(t) of the Jacobian at the damped settled state
+        from .core import random_torque_covariance
+
+        theory = random_torque_covariance(latitude, params, psd).variances(result.t)[:4]
+    else:
+        theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
     write_csv(args.output, MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
     return 0
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
-    """Register ``theory``, ``simulate`` and ``montecarlo``."""
+    """Register ``theory``, ``simulate``, ``montecarlo`` and ``settle``."""
     p = sub.add_parser("theory", help="equilibrium and natural frequencies as JSON")
     _add_compass_options(p)
     p.add_argument("--speed", type=float, default=0.0, help="ship speed over ground [m/s]")
@@ -302,16 +348,34 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         "--scenario",
         choices=("circulation", "steady", "speed-change", "course-change"),
         default="circulation",
+        help="ship motion",
     )
-    p.add_argument("--speed", type=float, default=15.0, help="(initial) speed [m/s]")
+    spec = ScenarioSpec()
+    p.add_argument("--speed", type=float, default=spec.speed_mps, help="(initial) speed [m/s]")
     p.add_argument(
-        "--turn-rate", type=float, default=0.01745, help="turn rate w [rad/s]; circulation ψ = ψ0 − w t"
+        "--turn-rate",
+        type=float,
+        default=spec.turn_rate_rad_s,
+        help="turn rate w [rad/s]; circulation ψ = ψ0 − w t; course-change |w| > 0",
     )
-    p.add_argument("--initial-course-deg", type=float, default=90.0, help="initial course ψ0 [deg]")
-    p.add_argument("--final-speed", type=float, default=0.0, help="speed-change: final speed [m/s]")
-    p.add_argument("--acceleration", type=float, default=0.05, help="speed-change: |dv/dt| [m/s²]")
-    p.add_argument("--final-course-deg", type=float, default=0.0, help="course-change: final course [deg]")
-    p.add_argument("--change-time", type=float, default=0.0, help="time the manoeuvre starts [s]")
+    p.add_argument(
+        "--initial-course-deg", type=float, default=spec.course_deg, help="initial course ψ0 [deg]"
+    )
+    p.add_argument(
+        "--final-speed", type=float, default=spec.final_speed_mps, help="speed-change: final speed [m/s]"
+    )
+    p.add_argument(
+        "--acceleration", type=float, default=spec.acceleration_mps2, help="speed-change: |dv/dt| [m/s²]"
+    )
+    p.add_argument(
+        "--final-course-deg",
+        type=float,
+        default=spec.final_course_deg,
+        help="course-change: final course [deg]",
+    )
+    p.add_argument(
+        "--change-time", type=float, default=spec.start_time_s, help="time the manoeuvre starts [s]"
+    )
     p.add_argument("--duration", type=float, default=1800.0, help="simulated time [s]")
     p.add_argument("--output-interval", type=float, default=10.0, help="CSV row spacing [s]")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
@@ -325,15 +389,20 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=0.0, help="white-noise M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--plot", default=None, help="write a PNG plot here")
+    from .cli_damping import add_settle_subcommand, add_valve_option
+
+    add_valve_option(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("montecarlo", help="variance growth under random M_z against (6.9)")
     _add_compass_options(p)
-    p.add_argument("--runs", type=int, default=2000)
+    p.add_argument("--runs", type=int, default=2000, help="number of random-torque trajectories")
     p.add_argument("--duration", type=float, default=3600.0, help="[s]")
     p.add_argument("--output-interval", type=float, default=60.0, help="[s]")
     p.add_argument("--step", type=float, default=1.0, help="RK4 step [s]")
     p.add_argument("--torque-psd", type=float, required=True, help="M_z intensity S_M [N²·m²·s]")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
     p.set_defaults(func=cmd_montecarlo)
+
+    add_settle_subcommand(sub)

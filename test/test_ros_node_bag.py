@@ -31,8 +31,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.bag.bagio import bag_info, deserialize, read_bag  # noqa: E402
-from gyrocompass_sim.ros.messages import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.ros.pipeline import imu_heading, ns_to_stamp, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import fix_message, imu_heading, ns_to_stamp, stamp_to_ns, vel_message  # noqa: E402  # noqa: E402
 
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
@@ -78,6 +77,7 @@ def start_node(tmp_path, bag):
     params.write_text(
         "gyrocompass_node:\n  ros__parameters:\n"
         f"    use_sim_time: true\n    rate_hz: 10.0\n    input_timeout_s: 5.0\n    bag_path: '{bag}'\n"
+        "    output_time: state\n"  # the driver waits for the outputs of the state time of its last tick
     )
     log = open(tmp_path / "node.log", "w")  # closed by Driver.close
     process = subprocess.Popen(

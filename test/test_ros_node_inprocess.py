@@ -26,8 +26,14 @@ from sensor_msgs.msg import Imu, NavSatFix  # noqa: E402
 
 from gyrocompass_sim.core import MotionInput, resolve, steady_start, velocity_deviation, wrap_angle  # noqa: E402
 from gyrocompass_sim.ros.gyrocompass_node import GyrocompassNode  # noqa: E402
-from gyrocompass_sim.ros.messages import fix_message, vel_message  # noqa: E402
-from gyrocompass_sim.ros.pipeline import UNKNOWN_VARIANCE, imu_heading, ns_to_stamp, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402  # noqa: E402
+    UNKNOWN_VARIANCE,
+    fix_message,
+    imu_heading,
+    ns_to_stamp,
+    stamp_to_ns,
+    vel_message,
+)
 
 NS = 1_000_000_000
 LAT = math.radians(60.0)
@@ -53,6 +59,7 @@ class Harness:
     """The compass node (sim time) plus a driver node publishing /clock, fix, vel and recording outputs."""
 
     def __init__(self, context, **params):
+        params.setdefault("output_time", "state")  # these tests check the state-time stamping
         overrides = [Parameter("use_sim_time", value=True)] + [
             Parameter(k, value=v) for k, v in params.items()
         ]

@@ -19,12 +19,19 @@ import pytest  # noqa: E402
 rclpy = pytest.importorskip("rclpy")
 
 import numpy as np  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from gyrocompass_sim.core import Circulation, resolve, simulate, wrap_angle  # noqa: E402
-from gyrocompass_sim.ros.pipeline import imu_heading, stamp_to_ns  # noqa: E402
+from gyrocompass_sim.ros.gyrocompass_node import MAX_TICKS_PER_CALLBACK  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
+    KEY_OUTPUT_AGE_MAX,
+    diagnostics_values,
+    imu_heading,
+    stamp_to_ns,
+)
 
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
@@ -81,6 +88,10 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
     executor.add_node(node)
     headings, deviations = [], []
     node.create_subscription(Imu, "heading", headings.append, 1000)
+    diagnostics = []
+    node.create_subscription(
+        DiagnosticArray, "diagnostics", lambda m: diagnostics.append(diagnostics_values(m) or {}), 100
+    )
     node.create_subscription(Vector3Stamped, "heading/deviation", deviations.append, 1000)
     ship = None
     try:
@@ -113,9 +124,9 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
             stdout=ship_log,
             stderr=subprocess.STDOUT,
         )
-        last_state_s = CLOCK_START_S + DURATION_S - 3.0  # the state lags the clock by 2 s + 1 s
+        last_s = CLOCK_START_S + DURATION_S  # present outputs: the last one is for the last clock value
         deadline = time.monotonic() + 90.0
-        while not (deviations and stamp_to_ns(deviations[-1].header.stamp) >= (last_state_s - 1.0) * NS):
+        while not (deviations and stamp_to_ns(deviations[-1].header.stamp) >= (last_s - 0.1) * NS):
             assert time.monotonic() < deadline, "the compass did not reach the end of the scenario"
             executor.spin_once(timeout_sec=0.05)
         assert ship.wait(30) == 0, (tmp_path / "ship.log").read_text()  # exits cleanly after duration_s
@@ -145,7 +156,19 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
                 (t, imu_heading(msg) - ref.heading_corrected[i], by_stamp[stamp].vector.y - ref.x[0, i])
             )
     rows = np.array(rows)
+    gaps = np.flatnonzero(np.diff(rows[:, 0]) > 0.15)
+    last = diagnostics[-1] if diagnostics else {}
+    print(
+        f"{len(headings)} headings, {len(deviations)} deviations; gaps after t = {rows[gaps, 0][:10]}; node: "
+        f"ticks {last.get('ticks')}, skipped {last.get('skipped_ticks')}, late {last.get('late_ticks')}"
+    )
     assert len(rows) > 0.99 * DURATION_S * 10, len(rows)  # one output per 0.1 s of sim time
+    # Every heading is for its grid point, published when the clock passes it: one /clock step (1 s, ten
+    # grid points) late at most while the node keeps up, up to MAX_TICKS_PER_CALLBACK periods (100 s)
+    # while it catches up after a stall of the machine; never skipped here.
+    age = float(diagnostics[-1][KEY_OUTPUT_AGE_MAX])
+    print(f"node output_age_max_s {age:.3f} s")
+    assert 0.0 <= age <= MAX_TICKS_PER_CALLBACK * 0.1 + 1e-9
     assert np.all(np.diff(rows[:, 0]) == pytest.approx(0.1, abs=1e-6))  # consecutive, none skipped
     t, d_heading, d_x1 = rows[:, 0], np.array([wrap_angle(v) for v in rows[:, 1]]), rows[:, 2]
     away = np.abs(t - TURN_START_S) > 4.0

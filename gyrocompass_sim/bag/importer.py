@@ -29,13 +29,18 @@ from pathlib import Path
 
 from sensor_msgs.msg import Imu
 
-from ..ros.messages import fix_message, vel_message
-from ..ros.pipeline import UNKNOWN_VARIANCE, heading_to_yaw, ns_to_stamp
+from ..rosmsg.contract import (
+    TOPIC_FIX,
+    TOPIC_VEL,
+    UNKNOWN_VARIANCE,
+    fix_message,
+    heading_to_yaw,
+    ns_to_stamp,
+    vel_message,
+)
 from ..voyage import Heading, Voyage, load_voyage
 from .bagio import DEFAULT_COMPRESSION, BagError, BagExistsError, BagWriter
 
-TOPIC_FIX = "fix"
-TOPIC_VEL = "vel"
 TOPIC_REFERENCE = "heading/reference"
 
 

@@ -3,6 +3,23 @@
 Everything is SI with angles in radians. Nothing here imports rclpy.
 """
 
+from .damped_theory import (
+    DampedFoundation,
+    Mode,
+    RandomTorqueCovariance,
+    damped_foundation,
+    nonlinear_jacobian,
+    random_torque_covariance,
+)
+from .damping import (
+    DampingConstants,
+    Valve,
+    ValveController,
+    damped_rates,
+    damped_steady_state,
+    resize_state,
+    valve_schedule,
+)
 from .dynamics import ModelConstants, rates, rates_absolute, rates_from_frame, velocity_frame
 from .equilibrium import (
     Equilibrium,
@@ -11,8 +28,10 @@ from .equilibrium import (
     deviations,
     equilibrium,
     housing_equilibrium,
+    manual_correction,
     steady_start,
     velocity_deviation,
+    velocity_deviation_rate,
     wrap_angle,
     zero_start,
 )
@@ -38,16 +57,38 @@ from .motion import (
 )
 from .params import (
     CompassParameters,
+    Damping,
     EarthConstants,
     ParameterError,
     design_epsilon,
+    make_damping,
     preset,
     resolve,
     roitenberg1964,
     space,
 )
+from .settle import LiveSettling, SettlingResult, iso_settling, switch_on
 
 __all__ = [
+    "DampedFoundation",
+    "Damping",
+    "DampingConstants",
+    "LiveSettling",
+    "Mode",
+    "RandomTorqueCovariance",
+    "SettlingResult",
+    "Valve",
+    "ValveController",
+    "damped_foundation",
+    "damped_rates",
+    "damped_steady_state",
+    "iso_settling",
+    "make_damping",
+    "nonlinear_jacobian",
+    "random_torque_covariance",
+    "resize_state",
+    "switch_on",
+    "valve_schedule",
     "Circulation",
     "CompassParameters",
     "EarthConstants",
@@ -72,6 +113,7 @@ __all__ = [
     "equilibrium",
     "fixed_foundation",
     "housing_equilibrium",
+    "manual_correction",
     "monte_carlo",
     "motion_input",
     "preset",
@@ -87,6 +129,7 @@ __all__ = [
     "steady_start",
     "variational_rates",
     "velocity_deviation",
+    "velocity_deviation_rate",
     "velocity_frame",
     "wrap_angle",
     "zero_start",

@@ -1,7 +1,7 @@
-"""Parameters of ``gyrocompass_node``: names, defaults, ranges and validation (ROS-free).
+"""Parameters of the sensor (``gyrocompass_node``): names, defaults, ranges and validation (ROS-free).
 
 The node declares these with descriptors; the same table validates them in the node's
-set-parameters callback and in offline users of :class:`~gyrocompass_sim.ros.pipeline.CompassPipeline`.
+set-parameters callback and in offline users of :class:`~gyrocompass_sim.sensor.compass.CompassSensor`.
 A rejection raises :class:`ParameterError` whose message names the parameter, the value and the
 allowed range. Angles in degrees only in names ending ``_deg``; everything else SI.
 """
@@ -36,6 +36,10 @@ class ParameterSpec:
         """The allowed values as text, e.g. ``[0.1, 200]`` or ``{auto, manual, off}``."""
         if self.choices is not None:
             return "{" + ", ".join(str(c) for c in self.choices) + "}"
+        if isinstance(self.default, bool):
+            return "{true, false}"
+        if isinstance(self.default, str):
+            return "a string"
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "inf" if self.high is None else f"{self.high:g}"
         text = f"[{lo}, {hi}]"
@@ -105,7 +109,12 @@ SPECS: tuple[ParameterSpec, ...] = (
         10.0,
     ),
     ParameterSpec(
-        "accel_window_s", 4.0, "window of the velocity fit; outputs are delayed by half of it [s]", 0.2, 120.0
+        "accel_window_s",
+        4.0,
+        "window of the velocity fit; the integrated state lags the clock by half of it "
+        "(plus input_latency_s) [s]",
+        0.2,
+        120.0,
     ),
     ParameterSpec(
         "input_latency_s",
@@ -120,6 +129,13 @@ SPECS: tuple[ParameterSpec, ...] = (
         "polynomial order of the centred velocity fit (2: exact in a steady turn; 1: velocity biased by "
         "v''*T^2/24 in turns); no lag for either",
         choices=(1, 2),
+    ),
+    ParameterSpec(
+        "output_time",
+        "present",
+        "what time the outputs describe and are stamped with: present (the tick's clock time, the state "
+        "predicted over the output delay) or state (the integrated state's time, output delay behind)",
+        choices=("present", "state"),
     ),
     ParameterSpec(
         "cog_min_speed_mps", 0.5, "below this speed the course over ground is held [m/s]", 0.0, 10.0
@@ -223,6 +239,7 @@ class PipelineConfig:
     accel_window_s: float = 4.0
     accel_fit_order: int = 2
     input_latency_s: float = 0.5
+    output_time: str = "present"
     cog_min_speed_mps: float = 0.5
     bag_path: str = ""
 
