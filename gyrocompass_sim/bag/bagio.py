@@ -11,6 +11,14 @@ operating system when it reaches ``chunk_size`` bytes or is ``chunk_interval`` s
 ``metadata.yaml``; :func:`read_bag` then reads the file as a stream and recovers every message of every
 complete chunk (at most ``chunk_interval`` seconds of data are lost).
 
+Splitting (``max_duration``, ``max_size``, as rosbag2's ``--max-bag-duration``/``--max-bag-size``): the bag
+is cut into files ``NAME_0.mcap``, ``NAME_1.mcap``, ... listed in ``metadata.yaml``; each file is closed
+(summary, footer) when the next one starts, so a crash loses at most the open file's open chunk. The open
+file is ``NAME.mcap`` while recording (renamed ``NAME_<k>.mcap`` on close).
+
+Chunk compression (:data:`COMPRESSIONS`): ``zstd`` (default), ``lz4`` or ``none``; the MCAP chunk records say
+which, so every MCAP reader (rosbags, ``mcap``, Foxglove, ``ros2 bag``) decompresses them.
+
 Only this module touches rosbags, mcap and rclpy's serialisation; errors on bad input are
 :class:`BagError` subclasses with a one-line message naming the path.
 """
@@ -22,6 +30,8 @@ import heapq
 import importlib
 import logging
 import os
+import shutil
+import tempfile
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -37,7 +47,9 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 __all__ = [
+    "COMPRESSIONS",
     "DEFAULT_CHUNK_INTERVAL",
+    "DEFAULT_COMPRESSION",
     "DEFAULT_CHUNK_SIZE",
     "BagCorruptError",
     "BagError",
@@ -52,7 +64,10 @@ __all__ = [
     "fully_qualified",
     "message_class",
     "normalize_msgtype",
+    "ReindexResult",
+    "is_healthy",
     "read_bag",
+    "reindex",
     "ros_typestore",
 ]
 
@@ -62,6 +77,9 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 """Uncompressed chunk size (bytes) at which a chunk is written to disk."""
 DEFAULT_CHUNK_INTERVAL = 1.0
 """Age (s, wall clock) at which a non-empty chunk is written to disk: the most a SIGKILL can lose."""
+COMPRESSIONS = ("zstd", "lz4", "none")
+"""Chunk compressions of :class:`BagWriter`."""
+DEFAULT_COMPRESSION = "zstd"
 _ROSBAGS_CHUNK_LIMIT = 2**20  # rosbags' McapWriter closes a chunk by itself beyond this size
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -195,8 +213,13 @@ class BagWriter:
         *,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
+        compression: str = DEFAULT_COMPRESSION,
+        max_duration: float | None = None,
+        max_size: int | None = None,
     ) -> None:
-        """Prepare writing the bag folder ``path``; ``chunk_size`` in bytes, ``chunk_interval`` in s."""
+        """Prepare writing the bag folder ``path``; ``chunk_size`` (uncompressed) in bytes,
+        ``chunk_interval`` in s, ``compression`` one of :data:`COMPRESSIONS`; split into a new file when the
+        open one spans ``max_duration`` s of message time or holds ``max_size`` bytes (None: never)."""
         self.path = Path(path)
         if os.path.lexists(self.path):
             raise BagExistsError(f"{self.path} exists already; not overwriting a bag (choose another path)")
@@ -204,6 +227,20 @@ class BagWriter:
             raise BagError(f"chunk_size {chunk_size} out of range [1024, {_ROSBAGS_CHUNK_LIMIT})")
         if not chunk_interval > 0:
             raise BagError(f"chunk_interval {chunk_interval} must be > 0 s")
+        if compression not in COMPRESSIONS:
+            raise BagError(f"compression {compression!r} unknown (one of {', '.join(COMPRESSIONS)})")
+        self.compression = compression
+        if max_duration is not None and not max_duration > 0:
+            raise BagError(f"max_duration {max_duration} must be > 0 s")
+        if max_size is not None and not max_size >= 4096:
+            raise BagError(f"max_size {max_size} must be >= 4096 bytes")
+        self.max_duration_ns = None if max_duration is None else int(max_duration * 1e9)
+        self.max_size = max_size
+        self._files: list[dict[str, int | str]] = []  # closed split files: path, start, end, count
+        self._file_start: int | None = None  # first message time of the open file
+        self._file_end = 0
+        self._file_count = 0
+        self._qos_text: dict[str, str] = {}
         self.chunk_size = chunk_size
         self.chunk_interval = chunk_interval
         self._writer: Writer | None = None
@@ -219,6 +256,16 @@ class BagWriter:
     def mcap_path(self) -> Path:
         """The MCAP file inside the bag folder."""
         return self.path / f"{self.path.name}.mcap"
+
+    @property
+    def splitting(self) -> bool:
+        """True when the bag is cut into files by duration or size."""
+        return self.max_duration_ns is not None or self.max_size is not None
+
+    @property
+    def files(self) -> list[Path]:
+        """The closed split files so far (the open one is :attr:`mcap_path`)."""
+        return [self.path / str(f["path"]) for f in self._files]
 
     @property
     def message_count(self) -> int:
@@ -257,6 +304,7 @@ class BagWriter:
         if not isinstance(storage, McapWriter):  # pragma: no cover - rosbags internals changed
             writer.abort()
             raise BagError("rosbags MCAP writer has an unexpected layout (rosbags==0.11.9 expected)")
+        storage.compression, storage.compressor = _compressor(self.compression)
         self._writer, self._storage = writer, storage
         return self
 
@@ -320,6 +368,7 @@ class BagWriter:
         except Exception as error:  # rosbags raises WriterError or TypesysError
             raise BagError(f"{self.path}: cannot add topic {name!r} ({msgtype}): {error}") from None
         self._counts[name] = 0
+        self._qos_text[name] = _qos_text(qos)
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Append one CDR-serialised message of an added topic at ``timestamp_ns`` (ns)."""
@@ -331,6 +380,13 @@ class BagWriter:
         if timestamp_ns < 0:
             raise BagError(f"{self.path}: negative timestamp {timestamp_ns} ns on {topic!r}")
         assert self._storage is not None
+        if self._file_count and self.splitting and self._split_due(int(timestamp_ns)):
+            self._split()
+        if self._file_start is None:
+            self._file_start = int(timestamp_ns)
+        self._file_start = min(self._file_start, int(timestamp_ns))
+        self._file_end = max(self._file_end, int(timestamp_ns))
+        self._file_count += 1
         if not self._chunk_started:
             self._chunk_started = time.monotonic()
         writer.write(connection, int(timestamp_ns), data)
@@ -362,6 +418,41 @@ class BagWriter:
         self._chunk_started = 0.0
         self._flush_file()
 
+    def _split_due(self, timestamp_ns: int) -> bool:
+        assert self._storage is not None and self._file_start is not None
+        if self.max_duration_ns is not None and timestamp_ns - self._file_start >= self.max_duration_ns:
+            return True
+        return self.max_size is not None and self._storage.bio.tell() >= self.max_size
+
+    def _file_entry(self, name: str) -> dict[str, int | str]:
+        start = self._file_start or 0
+        return {"path": name, "start": start, "end": self._file_end, "count": self._file_count}
+
+    def _split(self) -> None:
+        """Close the open file (summary, footer) as NAME_<k>.mcap and go on in a new NAME.mcap."""
+        writer, storage = self._writer, self._storage
+        assert writer is not None and storage is not None
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.close(9, "")
+        name = f"{self.path.name}_{len(self._files)}.mcap"
+        os.replace(self.mcap_path, self.path / name)
+        self._files.append(self._file_entry(name))
+        fresh = McapWriter(self.path, writer.compression_mode)
+        fresh.compression, fresh.compressor = _compressor(self.compression)
+        added: set[str] = set()
+        for connection in writer.connections:
+            if connection.msgtype not in added:
+                fresh.add_msgtype(connection)
+                added.add(connection.msgtype)
+            fresh.add_connection(connection, self._qos_text[connection.topic])
+        writer.storage = fresh
+        self._storage = fresh
+        self._chunks_seen = 0
+        self._chunk_started = 0.0
+        self._file_start, self._file_end, self._file_count = None, 0, 0
+        self._flush_file()
+
     def flush_if_due(self) -> None:
         """Flush when the pending chunk is older than ``chunk_interval`` (call from a timer when idle)."""
         if self._storage is not None and self._chunk_started:
@@ -380,6 +471,11 @@ class BagWriter:
         except Exception as error:
             writer.abort()
             raise BagError(f"{self.path}: cannot close bag: {error}") from None
+        if self.splitting:
+            name = f"{self.path.name}_{len(self._files)}.mcap"
+            os.replace(self.mcap_path, self.path / name)
+            self._files.append(self._file_entry(name))
+            _write_split_metadata(self.path / "metadata.yaml", self._files)
 
     def _flush_file(self) -> None:
         assert self._storage is not None
@@ -393,6 +489,56 @@ class BagWriter:
             state = "closed" if self._closed else "not opened (use 'with BagWriter(path) as bag:')"
             raise BagError(f"{self.path}: writer {state}")
         return self._writer
+
+
+def _qos_text(qos: Sequence[Qos]) -> str:
+    """The offered_qos_profiles text of an MCAP channel, as rosbags writes it (format version 9)."""
+    from io import StringIO
+
+    from rosbags.rosbag2.metadata import dump_qos_v9
+    from ruamel.yaml import YAML
+
+    stream = StringIO()
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    yaml.dump(dump_qos_v9(list(qos)), stream)
+    return stream.getvalue().strip()
+
+
+def _write_split_metadata(metadata: Path, files: list[dict[str, int | str]]) -> None:
+    """Rewrite the single-file metadata.yaml that rosbags wrote into one that lists every split file."""
+    import yaml
+
+    document = yaml.safe_load(metadata.read_text(encoding="utf-8"))
+    info = document["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = [str(f["path"]) for f in files]
+    info["files"] = [
+        {
+            "path": str(f["path"]),
+            "starting_time": {"nanoseconds_since_epoch": int(f["start"])},
+            "duration": {"nanoseconds": max(0, int(f["end"]) - int(f["start"]))},
+            "message_count": int(f["count"]),
+        }
+        for f in files
+    ]
+    tmp = metadata.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
+    os.replace(tmp, metadata)
+
+
+def _compressor(name: str) -> tuple[str, Any]:
+    """(MCAP compression name, bytes -> bytes) for a chunk compression of :data:`COMPRESSIONS`."""
+    if name == "zstd":
+        try:
+            from compression import zstd  # type: ignore[import-not-found]  # Python >= 3.14
+        except ImportError:
+            from backports import zstd  # type: ignore[no-redef]  # what rosbags uses before 3.14
+        return "zstd", zstd.compress
+    if name == "lz4":
+        import lz4.frame
+
+        return "lz4", lz4.frame.compress
+    return "", bytes
 
 
 def _msgtype_of(msg: Any) -> str:
@@ -433,8 +579,8 @@ class BagReader:
                 if "magic" in detail or "runcated" in detail:
                     detail = f"truncated or damaged .mcap file ({detail})"
                 raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
-            mcap = source if source.is_file() else _single_mcap(source)
-            self._recovered = _recover_mcap(mcap, self.path)
+            files = [source] if source.is_file() else _mcap_files(source)
+            self._recovered = _recover_mcap(files, self.path)
             self.info = self._recovered_info()
             LOG.warning(
                 "%s: recording was not closed (no MCAP summary); recovered %d messages from complete chunks",
@@ -455,7 +601,8 @@ class BagReader:
             raise BagError(f"{self.path}: not a bag folder or .mcap file")
         if (self.path / "metadata.yaml").is_file():
             return self.path, True
-        return _single_mcap(self.path), False
+        files = _mcap_files(self.path)
+        return (files[0] if len(files) == 1 else self.path), False
 
     def _reader_info(self, reader: AnyReader) -> BagInfo:
         counts: dict[str, int] = {}
@@ -574,16 +721,23 @@ def _has_mcap_magic(path: Path) -> bool:
         return False
 
 
-def _single_mcap(folder: Path) -> Path:
-    """The one .mcap file of a folder without metadata.yaml; raises BagError otherwise."""
+def _mcap_files(folder: Path) -> list[Path]:
+    """The .mcap files of a folder without metadata.yaml, in recording order: the closed split files
+    NAME_0, NAME_1, ... then the open NAME.mcap; raises BagError when there is none."""
     files = sorted(folder.glob("*.mcap"))
     if not files:
         raise BagError(f"{folder}: not a rosbag2 bag (no metadata.yaml and no .mcap file)")
-    if len(files) > 1:
-        raise BagError(f"{folder}: no metadata.yaml and {len(files)} .mcap files; open one of them")
-    if not _has_mcap_magic(files[0]):
-        raise BagCorruptError(f"{files[0]}: not an MCAP file (no MCAP magic)")
-    return files[0]
+    for path in files:
+        if not _has_mcap_magic(path):
+            raise BagCorruptError(f"{path}: not an MCAP file (no MCAP magic)")
+
+    def order(path: Path) -> tuple[int, int, str]:
+        stem, _, index = path.stem.rpartition("_")
+        if stem == folder.name and index.isdigit():
+            return (0, int(index), "")
+        return (1 if path.stem == folder.name else 2, 0, path.name)
+
+    return sorted(files, key=order)
 
 
 class _Limited:
@@ -617,48 +771,329 @@ def _complete_prefix(stream: Any, file_size: int) -> int:
     return offset
 
 
-def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
-    """Messages of every complete record of an MCAP file without summary, in time order."""
-    from mcap.exceptions import EndOfFile, McapError
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
+@dataclass
+class _Scan:
+    """What the complete records of an MCAP file hold (schemas and channels by id, messages in time order)."""
 
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
+    schemas: dict[int, Any]  # mcap.records.Schema
+    channels: dict[int, Any]  # mcap.records.Channel
+    messages: list[BagMessage]
+    chunks: int
+    compression: str  # of the first chunk ('' = none)
+    complete_bytes: int  # length of the readable prefix
+    file_bytes: int
+
+
+def _scan_mcap(mcap: Path, bag: Path) -> _Scan:
+    """Read every complete record of an MCAP file, with or without summary; messages in time order."""
+    from mcap.exceptions import EndOfFile, McapError
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
     per_chunk: list[list[BagMessage]] = []
     current: list[BagMessage] = []
+    chunks, compression = 0, None
     try:
         with mcap.open("rb") as stream:
             size = os.fstat(stream.fileno()).st_size
             end = _complete_prefix(stream, size)
             stream.seek(0)
-            reader = StreamReader(_Limited(stream, end), record_size_limit=size)  # type: ignore[arg-type]
+            reader = StreamReader(  # type: ignore[arg-type]
+                _Limited(stream, end), record_size_limit=size, emit_chunks=True
+            )
             try:
                 for record in reader.records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record.name
-                    elif isinstance(record, Channel):
-                        channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
-                    elif isinstance(record, Message):
-                        if record.channel_id in channels:
-                            topic, msgtype = channels[record.channel_id]
-                            current.append(BagMessage(topic, msgtype, record.log_time, bytes(record.data)))
-                    else:
+                    if isinstance(record, Chunk):
+                        chunks += 1
+                        compression = record.compression if compression is None else compression
                         if current:
                             per_chunk.append(current)
                             current = []
+                        records: Iterable[Any] = breakup_chunk(record)
+                    else:
+                        records = (record,)
+                    for item in records:
+                        if isinstance(item, Schema):
+                            schemas.setdefault(item.id, item)
+                        elif isinstance(item, Channel):
+                            channels.setdefault(item.id, item)
+                        elif isinstance(item, Message) and item.channel_id in channels:
+                            channel = channels[item.channel_id]
+                            schema = schemas.get(channel.schema_id)
+                            msgtype = schema.name if schema is not None else ""
+                            current.append(
+                                BagMessage(channel.topic, msgtype, item.log_time, bytes(item.data))
+                            )
             except EndOfFile:
                 pass
-    except (McapError, OSError, ValueError, IndexError) as error:
+    except (McapError, OSError, ValueError, IndexError, KeyError) as error:
         raise BagCorruptError(f"{bag}: corrupt MCAP file {mcap.name}: {_one_line(error)}") from None
     if current:
         per_chunk.append(current)
-    if not channels:
+    messages = list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))
+    return _Scan(schemas, channels, messages, chunks, compression or "", end, size)
+
+
+def _recover_mcap(files: Sequence[Path], bag: Path) -> list[BagMessage]:
+    """Messages of every complete record of MCAP files (the last without summary), in time order."""
+    scans = [_scan_mcap(mcap, bag) for mcap in files]
+    if not any(scan.channels for scan in scans):
+        names = ", ".join(f.name for f in files)
         raise BagCorruptError(
-            f"{bag}: truncated MCAP file {mcap.name} with no complete chunk (nothing to recover)"
+            f"{bag}: truncated MCAP file {names} with no complete chunk (nothing to recover)"
         )
-    return list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))
+    return list(heapq.merge(*(scan.messages for scan in scans), key=_time))
 
 
 def _time(message: BagMessage) -> int:
     return message.timestamp_ns
+
+
+# --------------------------------------------------------------------------------------------- reindex
+
+
+@dataclass(frozen=True)
+class ReindexResult:
+    """What ``reindex`` kept: messages per topic, complete chunks read, and bytes of the cut tail dropped."""
+
+    output: Path
+    counts: dict[str, int]
+    chunks: int
+    dropped_bytes: int
+    compression: str
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the rewritten bag."""
+        return sum(self.counts.values())
+
+
+def is_healthy(path: str | os.PathLike[str]) -> bool:
+    """True when the bag opens without recovery: a closed .mcap (summary, footer) and, for a folder,
+    its ``metadata.yaml``."""
+    path = Path(path)
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        return False
+    try:
+        with BagReader(path) as reader:
+            return not reader.info.recovered
+    except BagError:
+        return False
+
+
+def _bag_mcaps(path: Path) -> list[Path]:
+    """The .mcap files of a bag folder (those metadata.yaml names, else all, in recording order) or the
+    file itself."""
+    if path.is_file():
+        if not _has_mcap_magic(path):
+            raise BagCorruptError(f"{path}: not an MCAP file (no MCAP magic)")
+        return [path]
+    if not path.is_dir():
+        raise BagError(f"{path}: no such bag")
+    metadata = path / "metadata.yaml"
+    if metadata.is_file():
+        import yaml
+
+        try:
+            document = yaml.safe_load(metadata.read_text(encoding="utf-8")) or {}
+            files = document["rosbag2_bagfile_information"]["relative_file_paths"]
+        except (yaml.YAMLError, KeyError, TypeError):
+            files = []
+        if files and all((path / name).is_file() for name in files):
+            return [path / name for name in files]
+    return _mcap_files(path)
+
+
+def reindex(
+    path: str | os.PathLike[str],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    force: bool = False,
+    compression: str | None = None,
+) -> ReindexResult:
+    """Rewrite an interrupted bag (no MCAP summary, no ``metadata.yaml``) into a closed one.
+
+    Every message of every complete chunk is kept, with its channel, schema and recorded QoS; the cut
+    chunk at the end (if any) is dropped. In place unless ``output`` (a new bag folder) is given; a bare
+    ``.mcap`` file is rewritten as a closed ``.mcap``; a split bag reindexed in place keeps its files (the
+    closed ones as they are, the open one closed as the next ``NAME_<k>.mcap``), into ``output`` it is
+    merged into one file. A healthy bag is refused (:class:`BagError`) unless ``force``. ``compression`` of
+    the new chunks: that of the recorded chunks unless given.
+    """
+    path = Path(path)
+    if not os.path.lexists(path):
+        raise BagError(f"{path}: no such bag")
+    if output is not None and os.path.lexists(output):
+        raise BagExistsError(f"{output} exists already; not overwriting a bag (choose another path)")
+    if not force and is_healthy(path):
+        raise BagError(
+            f"{path}: a healthy bag (MCAP summary and metadata.yaml present), nothing to reindex "
+            "(--force rewrites it anyway)"
+        )
+    files = _bag_mcaps(path)
+    scans = [_scan_mcap(mcap, path) for mcap in files]
+    if output is None and path.is_dir() and len(files) > 1:
+        return _reindex_split(path, files, scans, compression)
+    scan = _Scan(
+        {k: v for x in scans for k, v in x.schemas.items()},
+        {k: v for x in scans for k, v in x.channels.items()},
+        list(heapq.merge(*(x.messages for x in scans), key=_time)),
+        sum(x.chunks for x in scans),
+        next((x.compression for x in scans if x.chunks), ""),
+        sum(x.complete_bytes for x in scans),
+        sum(x.file_bytes for x in scans),
+    )
+    if not scan.channels:
+        names = ", ".join(f.name for f in files)
+        raise BagCorruptError(f"{path}: MCAP file {names} has no complete chunk (nothing to recover)")
+    chosen = compression or {"zstd": "zstd", "lz4": "lz4"}.get(scan.compression, "none")
+    target = Path(output) if output is not None else path
+    name = target.stem if target.suffix == ".mcap" else target.name
+    workdir = Path(tempfile.mkdtemp(prefix=f".{name}.reindex-", dir=target.parent))
+    try:
+        new_bag = workdir / name
+        with BagWriter(new_bag, compression=chosen, chunk_interval=3600.0) as writer:
+            _write_topics(writer, scan)
+            for message in scan.messages:
+                if fully_qualified(message.topic) in writer.topics:
+                    writer.write(message.topic, message.timestamp_ns, message.data)
+            counts = writer.counts
+        if output is None and path.is_file() or target.suffix == ".mcap":
+            os.replace(new_bag / f"{name}.mcap", target)
+        else:
+            if output is None:
+                backup = workdir / "interrupted"
+                os.replace(path, backup)
+            os.replace(new_bag, target)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return ReindexResult(target, counts, scan.chunks, scan.file_bytes - scan.complete_bytes, chosen)
+
+
+def _mcap_closed(mcap: Path) -> bool:
+    """True when an MCAP file has its summary and footer (a split file closed before a crash)."""
+    from mcap.reader import make_reader
+
+    try:
+        with mcap.open("rb") as stream:
+            return make_reader(stream).get_summary() is not None
+    except Exception:  # the mcap reader raises its own errors (and struct/EOF ones) on an open file
+        return False
+
+
+def _write_topics(writer: BagWriter, scan: _Scan) -> None:
+    """Add the channels of ``scan`` to ``writer`` (types from the Jazzy store, else the recorded schema)."""
+    from rosbags.rosbag2.metadata import parse_qos
+
+    store = ros_typestore()
+    for channel in sorted(scan.channels.values(), key=lambda c: c.id):
+        schema = scan.schemas.get(channel.schema_id)
+        if schema is None:
+            continue
+        msgtype = normalize_msgtype(schema.name)
+        known = msgtype in store.fielddefs
+        writer.add_topic(
+            channel.topic,
+            msgtype,
+            msgdef=None if known else schema.data.decode("utf-8", errors="replace"),
+            rihs01=None if known else "",
+            qos=parse_qos(channel.metadata.get("offered_qos_profiles", "")),
+        )
+
+
+def _reindex_split(
+    path: Path, files: list[Path], scans: list[_Scan], compression: str | None
+) -> ReindexResult:
+    """Close the open file(s) of a split bag in place and write a metadata.yaml listing every file."""
+    import yaml
+    from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+
+    if not any(scan.channels for scan in scans):
+        raise BagCorruptError(f"{path}: no complete chunk in {len(files)} MCAP files (nothing to recover)")
+    used = {int(f.stem.rpartition("_")[2]) for f in files if f.stem.rpartition("_")[2].isdigit()}
+    index = max(used, default=-1) + 1
+    entries: list[tuple[str, _Scan]] = []
+    chosen = "none"
+    workdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.reindex-", dir=path.parent))
+    try:
+        for mcap, scan in zip(files, scans, strict=True):
+            if scan.compression:
+                chosen = compression or scan.compression
+            if _mcap_closed(mcap):
+                entries.append((mcap.name, scan))
+                continue
+            if not scan.messages:  # an open file with no complete chunk: nothing in it to keep
+                mcap.unlink()
+                continue
+            name = f"{path.name}_{index}.mcap"
+            index += 1
+            bag = workdir / path.name
+            with BagWriter(bag, compression=compression or chosen, chunk_interval=3600.0) as writer:
+                _write_topics(writer, scan)
+                for message in scan.messages:
+                    if fully_qualified(message.topic) in writer.topics:
+                        writer.write(message.topic, message.timestamp_ns, message.data)
+            os.replace(bag / f"{path.name}.mcap", path / name)
+            shutil.rmtree(bag)
+            if mcap.name != name:
+                mcap.unlink()
+            entries.append((name, scan))
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    store = ros_typestore()
+    counts: dict[str, int] = {}
+    topics: dict[str, dict[str, Any]] = {}
+    for _, scan in entries:
+        for channel in scan.channels.values():
+            schema = scan.schemas.get(channel.schema_id)
+            if schema is None or channel.topic in topics:
+                continue
+            msgtype = normalize_msgtype(schema.name)
+            topics[channel.topic] = {
+                "name": channel.topic,
+                "type": msgtype,
+                "serialization_format": channel.message_encoding or "cdr",
+                "offered_qos_profiles": dump_qos_v9(
+                    parse_qos(channel.metadata.get("offered_qos_profiles", ""))
+                ),
+                "type_description_hash": store.hash_rihs01(msgtype) if msgtype in store.fielddefs else "",
+            }
+        for message in scan.messages:
+            counts[message.topic] = counts.get(message.topic, 0) + 1
+    times = [m.timestamp_ns for _, scan in entries for m in scan.messages]
+    start, end = (min(times), max(times)) if times else (0, 0)
+
+    def span(scan: _Scan) -> dict[str, Any]:
+        t = [m.timestamp_ns for m in scan.messages] or [0]
+        return {
+            "starting_time": {"nanoseconds_since_epoch": min(t)},
+            "duration": {"nanoseconds": max(t) - min(t)},
+            "message_count": len(scan.messages),
+        }
+
+    document = {
+        "rosbag2_bagfile_information": {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "relative_file_paths": [name for name, _ in entries],
+            "duration": {"nanoseconds": end - start},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": len(times),
+            "topics_with_message_count": [
+                {"topic_metadata": meta, "message_count": counts.get(n, 0)} for n, meta in topics.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "files": [{"path": name, **span(scan)} for name, scan in entries],
+            "custom_data": None,
+            "ros_distro": "rosbags",
+        }
+    }
+    metadata = path / "metadata.yaml"
+    tmp = metadata.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
+    os.replace(tmp, metadata)
+    dropped = sum(scan.file_bytes - scan.complete_bytes for scan in scans)
+    return ReindexResult(path, counts, sum(scan.chunks for scan in scans), dropped, chosen)
