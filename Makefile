@@ -21,6 +21,8 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check gyrocompass_sim test bench
 	$(VENV)/bin/ruff format --check gyrocompass_sim test bench
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 test: lint
 	$(VENV)/bin/pytest -q test

@@ -134,6 +134,12 @@ def check_overrides(overrides: Mapping[str, Any], known: set[str]) -> None:
         )
 
 
+def one_line(error: BaseException) -> str:
+    """An exception as one line: its message (or its type), newlines folded."""
+    text = " ".join(str(error).split()) or type(error).__name__
+    return text if len(text) <= 500 else text[:497] + "..."
+
+
 class GyrocompassNode(Node):
     """The ROS wrapper of :class:`CompassPipeline`."""
 
@@ -190,13 +196,13 @@ class GyrocompassNode(Node):
                 continue  # use_sim_time and other rclpy parameters
             try:
                 changes[param.name] = validate_parameter(param.name, param.value)
-            except ParameterError as error:
-                return SetParametersResult(successful=False, reason=str(error))
+            except Exception as error:  # noqa: BLE001 - a bad value or file is refused, never a crash
+                return SetParametersResult(successful=False, reason=one_line(error))
         if self._ready and changes:
             try:
                 self.pipeline.config.replace(**changes).compass_parameters()
-            except ParameterError as error:
-                return SetParametersResult(successful=False, reason=str(error))
+            except Exception as error:  # noqa: BLE001 - e.g. the running compass's file garbled since
+                return SetParametersResult(successful=False, reason=one_line(error))
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, parameters: list[Parameter]) -> None:
@@ -205,7 +211,10 @@ class GyrocompassNode(Node):
         changes = {p.name: p.value for p in parameters if p.name in {s.name for s in SPECS}}
         if changes:
             old = self.pipeline.config
-            self._apply(old.replace(**changes), old)
+            try:
+                self._apply(old.replace(**changes), old)
+            except Exception as error:  # noqa: BLE001 - validated just before; a file may change in between
+                self.get_logger().error(f"parameter change not applied: {one_line(error)}")
 
     def _apply(self, config: PipelineConfig, old: PipelineConfig | None) -> None:
         """Reconfigure the pipeline and recreate the timers, subscriptions and sender that changed."""
@@ -280,11 +289,10 @@ class GyrocompassNode(Node):
         """Write one message to the bag; a failing bag is closed and reported, never a crash."""
         if self._bag is None:
             return
-        from ..bag.bagio import BagError
 
         try:
             self._bag.write_message(topic, stamp_ns, msg)
-        except (BagError, OSError) as error:
+        except Exception as error:  # noqa: BLE001 - a failing bag never stops the sensor
             self._bag_error = str(error)
             self.get_logger().error(f"bag recording stopped: {error}")
             self._close_bag()
@@ -292,11 +300,10 @@ class GyrocompassNode(Node):
     def _flush_bag(self) -> None:
         if self._bag is None:
             return
-        from ..bag.bagio import BagError
 
         try:
             self._bag.flush_if_due()
-        except (BagError, OSError) as error:
+        except Exception as error:  # noqa: BLE001 - a failing bag never stops the sensor
             self._bag_error = str(error)
             self.get_logger().error(f"bag recording stopped: {error}")
             self._close_bag()
@@ -308,11 +315,10 @@ class GyrocompassNode(Node):
             self._bag_timer = None
         if bag is None:
             return
-        from ..bag.bagio import BagError
 
         try:
             bag.close()
-        except (BagError, OSError) as error:
+        except Exception as error:  # noqa: BLE001 - e.g. abort() on a full disk
             self._bag_error = str(error)
             self.get_logger().error(str(error))
             return
@@ -377,7 +383,8 @@ class GyrocompassNode(Node):
         if skipped:
             text = (
                 f"sim clock {skipped * self._grid.period_ns / NS:.3f} s ahead of the next tick: {skipped} "
-                "ticks skipped (integrated over, not published)"
+                "ticks skipped (not published; the sensor integrates over up to an hour, and restarts after "
+                "a longer jump)"
             )
             self._late_ticks += skipped
             self.pipeline.note_event(now, text)
@@ -457,11 +464,20 @@ def main(args: list[str] | None = None) -> int:
     # Flag-only SIGINT/SIGTERM handlers (rclpy's would raise KeyboardInterrupt at an arbitrary point,
     # possibly between publishing a message and writing it to the bag): the spin loop ends at its next turn.
     with StopFlag() as stop:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as error:  # noqa: BLE001 - e.g. --params-file missing or not YAML
+            print(f"gyrocompass_node: error: {one_line(error)}", file=sys.stderr)
+            return 2
         node = None
         executor = None
         try:
-            node = GyrocompassNode()
+            try:
+                node = GyrocompassNode()
+            except (ParameterError, ParameterException):
+                raise
+            except Exception as error:  # noqa: BLE001 - any bad start-up input: one line, exit 2
+                raise ParameterError(one_line(error)) from None
             executor = SingleThreadedExecutor()
             executor.add_node(node)
             while rclpy.ok() and not stop.reason:

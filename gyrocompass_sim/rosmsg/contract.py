@@ -360,6 +360,7 @@ def sensor_key_values(status: SensorStatus) -> dict[str, str]:
         f"rejected_{source}": str(status.rejected_velocity),
         "integration_time_s": f"{status.integration_time_s:.3f}",
         KEY_STARTED_AT: "never" if status.started_at_s is None else f"{status.started_at_s:.9f}",
+        "integration_restarts": str(status.integration_restarts),
         KEY_DAMPING: status.damping,
         KEY_DAMPING_K_NS: f"{status.damping_k_ns:.9g}",
         KEY_DAMPING_K_EW: f"{status.damping_k_ew:.9g}",

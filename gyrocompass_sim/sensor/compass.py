@@ -123,6 +123,11 @@ MAX_MOTION_PIECES = 100
 CATCH_UP_S = 300.0
 """Velocity samples (and odom headings) are kept this much longer than two fit windows, so that ticks
 running behind the clock (a node catching up on sim-time grid points) still find their windows."""
+VELOCITY_NOISE_ALLOWANCE = 0.5
+"""A velocity sample may differ from the last accepted one by this much [m/s] more than
+``max_acceleration_mps2`` allows (GNSS velocity noise, SOG quantisation)."""
+POSITION_NOISE_ALLOWANCE = 50.0
+"""A fix may move this much [m] more than ``max_speed_mps`` allows (GNSS position noise)."""
 PREDICT_PIECE_S = 5.0
 """Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped): the
 output delay is 2.5 s, so one chord from the state time to the present (measured: the same error as
@@ -254,6 +259,7 @@ class SensorStatus:
     rejected_velocity: int
     integration_time_s: float
     started_at_s: float | None
+    integration_restarts: int
     damping: str
     damping_k_ns: float
     damping_k_ew: float
@@ -343,6 +349,8 @@ class CompassSensor:
         self._ff_cache: tuple[float, Any] | None = None
         self._settling = LiveSettling()
         self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
+        self._stale_since: int | None = None  # clock time the inputs went stale [ns]
+        self._restarts = 0
 
     # -- configuration -------------------------------------------------------------------------
     @staticmethod
@@ -446,12 +454,15 @@ class CompassSensor:
 
     def take_fix(self, sample: FixSample, receive_ns: int) -> str | None:
         """Take a checked fix received at ``receive_ns``; returns why it was not used, or None."""
+        reason = self._implausible_fix(sample)
+        if reason:
+            return self.reject(INPUT_FIX, receive_ns, reason)
         jump_back_ns = int(self.estimator.jump_back_s * NS)
         if self._fix is not None and sample.stamp_ns < self._fix.stamp_ns - jump_back_ns:
             self._fix_base = None  # stamps jumped back (a looping bag): their time base is new
             self._fixes.clear()
-        if self._fixes and sample.stamp_ns <= self._fixes[-1].stamp_ns:
-            self._fixes = deque(f for f in self._fixes if f.stamp_ns < sample.stamp_ns)
+        while self._fixes and sample.stamp_ns <= self._fixes[-1].stamp_ns:
+            self._fixes.pop()  # a repeated or older stamp replaces the newer ones: O(1) amortised
         self._fixes.append(sample)
         while self._fixes[0].stamp_ns < sample.stamp_ns - int(self._keep_s(self.config) * NS):
             self._fixes.popleft()
@@ -466,7 +477,52 @@ class CompassSensor:
             return f"ignored: velocity_source is not {source}"
         return self._take_velocity(sample, receive_ns)
 
+    def _implausible_velocity(self, sample: VelSample) -> str:
+        """Why a velocity sample is not a ship's ("" if it is): faster than ``max_speed_mps``, or changed
+        from the last accepted sample faster than ``max_acceleration_mps2`` (plus
+        :data:`VELOCITY_NOISE_ALLOWANCE` for GNSS noise). A sample after the last accepted one by more
+        than ``input_timeout_s`` is judged on its speed only (a real jump after a gap is accepted)."""
+        speed = math.hypot(sample.v_east, sample.v_north)
+        if speed > self.config.max_speed_mps:
+            return f"vel speed {speed:.6g} m/s is above max_speed_mps = {self.config.max_speed_mps:g}"
+        last = self.estimator.newest
+        if last is None:
+            return ""
+        dt = (sample.stamp_ns - last[0]) / NS
+        if not 0.0 < dt <= self.config.input_timeout_s:
+            return ""
+        change = math.hypot(sample.v_east - last[1], sample.v_north - last[2])
+        allowed = self.config.max_acceleration_mps2 * dt + VELOCITY_NOISE_ALLOWANCE
+        if change > allowed:
+            return (
+                f"vel changed by {change:.3g} m/s in {dt:.3g} s (more than max_acceleration_mps2 = "
+                f"{self.config.max_acceleration_mps2:g} allows)"
+            )
+        return ""
+
+    def _implausible_fix(self, sample: FixSample) -> str:
+        """Why a fix is not a ship's ("" if it is): its latitude moved from the last accepted fix faster
+        than ``max_speed_mps`` allows (plus :data:`POSITION_NOISE_ALLOWANCE`)."""
+        last = self._fix
+        if last is None:
+            return ""
+        dt = (sample.stamp_ns - last.stamp_ns) / NS
+        if not 0.0 < dt <= self.config.input_timeout_s:
+            return ""
+        moved = abs(sample.latitude - last.latitude) * self.params.earth.radius
+        allowed = self.config.max_speed_mps * dt + POSITION_NOISE_ALLOWANCE
+        if moved > allowed:
+            return (
+                f"fix latitude jumped {math.degrees(sample.latitude - last.latitude):+.6g} deg in {dt:.3g} s "
+                f"({moved:.4g} m, more than max_speed_mps = {self.config.max_speed_mps:g} allows)"
+            )
+        return ""
+
     def _take_velocity(self, sample: VelSample, receive_ns: int) -> str | None:
+        source = self.config.velocity_source
+        reason = self._implausible_velocity(sample)
+        if reason:
+            return self.reject(source, receive_ns, reason)
         outcome = self.estimator.add(sample.stamp_ns, sample.v_east, sample.v_north)
         if outcome == "out_of_order":
             self._out_of_order += 1
@@ -653,6 +709,7 @@ class CompassSensor:
         state_time = now - self.delay_ns
         step_problem = ""
         heading: HeadingOutput | None = None
+        self._restart_after_gap(now, state_time, fresh)
         try:
             if self._stepper is None:
                 if fresh and self._window_filled(state_time):
@@ -665,7 +722,7 @@ class CompassSensor:
                         f"{(self._t_state - self._shadow.t) / NS:.1f} s of it on extrapolated motion, "
                         "re-integrating as the late inputs arrive"
                     )
-        except (ParameterError, FloatingPointError, ValueError) as error:
+        except (ParameterError, ArithmeticError, ValueError) as error:  # never out of the tick
             self._stepper = None
             self._shadow = None
             self.latest = None
@@ -684,6 +741,40 @@ class CompassSensor:
             self._last_diag = now
             status = self.status(now)
         return SensorTick(heading, status)
+
+    def _restart_after_gap(self, now: int, state_time: int, fresh: bool) -> None:
+        """The gap rule. The simulated gyrosphere integrates the ship's motion; without inputs it can only
+        hold the last one, and its error grows unseen (for ever in the undamped compass). So after inputs
+        stale for longer than ``gap_restart_s``, or a forward clock jump of more than :data:`MAX_TICK_S`
+        (integrated only over its last hour), the integration restarts from the configured start once the
+        inputs are back; the outputs are absent (state ``invalid``, "filling the window") until it has, and
+        the diagnostics say why. Shorter gaps are integrated on the held motion, outputs flagged stale."""
+        if self._stepper is None:
+            self._stale_since = None
+            return
+        if not fresh:
+            if self._stale_since is None:
+                self._stale_since = now
+            return
+        gap_s = 0.0 if self._stale_since is None else (now - self._stale_since) / NS
+        self._stale_since = None
+        jump_s = 0.0 if self._t_state is None else (state_time - self._t_state) / NS
+        if gap_s > self.config.gap_restart_s or jump_s > MAX_TICK_S:
+            what = (
+                f"inputs stale for {gap_s:.1f} s"
+                if gap_s > self.config.gap_restart_s
+                else (f"the clock jumped {jump_s:.1f} s ahead")
+            )
+            self._stepper = None
+            self._shadow = None
+            self.latest = None
+            self._restarts += 1
+            self._event(
+                now,
+                f"{what} (more than {'gap_restart_s' if gap_s else 'an hour'}): the state integrated on "
+                "held motion carries an unknown error; integration restarted from the "
+                f"{self.config.start} start",
+            )
 
     def _pieces(self, t0: int, t1: int) -> list[tuple[int, int]]:
         """The pieces (≤ MOTION_STEP_S, at most MAX_MOTION_PIECES) of the step from t0 to t1 (the last
@@ -1085,6 +1176,7 @@ class CompassSensor:
             rejected_velocity=self._rejected[source],
             integration_time_s=self._integrated_s,
             started_at_s=None if self._start_ns is None else self._start_ns / NS,
+            integration_restarts=self._restarts,
             damping="none" if self.params.damping is None else self.config.damping,
             damping_k_ns=0.0 if self.params.damping is None else self.params.damping.k_ns,
             damping_k_ew=0.0 if self.params.damping is None else self.params.damping.k_ew,

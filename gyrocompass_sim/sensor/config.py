@@ -148,8 +148,9 @@ SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "heading_accuracy_deg",
         0.25,
-        "static heading accuracy, RMS at the equator, scaled by sec(latitude) (IMO: 0.25) [deg]",
-        0.0,
+        "static heading accuracy, RMS at the equator, scaled by sec(latitude) (IMO: 0.25) [deg]; > 0, so "
+        "that the published variance never is 0 (a consumer divides by it)",
+        0.001,
         10.0,
     ),
     ParameterSpec(
@@ -180,6 +181,30 @@ SPECS: tuple[ParameterSpec, ...] = (
         "what time the outputs describe and are stamped with: present (the tick's clock time, the state "
         "predicted over the output delay) or state (the integrated state's time, output delay behind)",
         choices=("present", "state"),
+    ),
+    ParameterSpec(
+        "max_speed_mps",
+        60.0,
+        "plausibility: a velocity faster than this, or fixes moving faster, are rejected [m/s] "
+        "(60 m/s = 117 kn covers high-speed craft)",
+        0.1,
+        1000.0,
+    ),
+    ParameterSpec(
+        "max_acceleration_mps2",
+        5.0,
+        "plausibility: a velocity sample that changed from the last accepted one faster than this (plus "
+        "0.5 m/s for GNSS noise) is rejected [m/s^2]",
+        0.01,
+        1000.0,
+    ),
+    ParameterSpec(
+        "gap_restart_s",
+        60.0,
+        "inputs stale for longer than this: the integration restarts from the configured start when they "
+        "are back (the state integrated on held motion carries an unknown error) [s]",
+        1.0,
+        86400.0,
     ),
     ParameterSpec(
         "cog_min_speed_mps", 0.5, "below this speed the course over ground is held [m/s]", 0.0, 10.0
@@ -291,6 +316,9 @@ class PipelineConfig:
     accel_fit_order: int = 2
     input_latency_s: float = 0.5
     output_time: str = "present"
+    max_speed_mps: float = 60.0
+    max_acceleration_mps2: float = 5.0
+    gap_restart_s: float = 60.0
     cog_min_speed_mps: float = 0.5
     bag_path: str = ""
 

@@ -12,8 +12,11 @@ characters between ``$`` and ``*``:
 from __future__ import annotations
 
 import math
+import re
 import socket
+import threading
 from functools import reduce
+from typing import Any
 
 from ..core.params import ParameterError
 
@@ -86,33 +89,82 @@ def parse_target(text: str) -> tuple[str, int] | None:
         ) from None
     if not 1 <= port <= 65535:
         raise ParameterError(f"nmea_udp = {text!r}: port {port} is outside the allowed range [1, 65535]")
-    return host.strip("[]"), port
+    host = host.strip("[]")
+    if not _HOST.fullmatch(host):
+        raise ParameterError(
+            f"nmea_udp = {text!r}: host {host!r} is not an IP address or a host name (ASCII letters, digits, "
+            "'-', '.')"
+        )
+    return host, port
+
+
+_HOST = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9.\-]{0,252})|[0-9A-Fa-f:.]+")
+"""A host name (RFC 1123 letters, digits, '-', '.') or an IPv4/IPv6 address: ASCII only."""
+RESOLVE_RETRY_S = 5.0
+"""A failed name lookup is retried this often, in the background."""
 
 
 class UdpSender:
-    """Sends each sentence as one UDP datagram to ``host:port``; errors are counted, never raised."""
+    """Sends each sentence as one UDP datagram to ``host:port``; errors are counted, never raised.
+
+    The host name is resolved once, in a background thread (and again there after a failure, every
+    :data:`RESOLVE_RETRY_S`), never on the caller's thread: a DNS server that never answers delays no
+    heading. Until the name is resolved, sentences are dropped and counted as errors.
+    """
 
     def __init__(self, target: str) -> None:
         parsed = parse_target(target)
         if parsed is None:
             raise ParameterError("nmea_udp is empty: no UDP target")
         self.target = parsed
-        family = socket.AF_INET6 if ":" in parsed[0] else socket.AF_INET
-        self._socket = socket.socket(family, socket.SOCK_DGRAM)
         self.sent = 0
         self.errors = 0
         self.last_error = ""
+        self._address: tuple[int, tuple[Any, ...]] | None = None  # (family, sockaddr) once resolved
+        self._sockets: dict[int, socket.socket] = {}
+        self._closed = threading.Event()
+        self._resolver = threading.Thread(target=self._resolve_loop, name="nmea-resolve", daemon=True)
+        self._resolver.start()
+
+    def _resolve_loop(self) -> None:
+        host, port = self.target
+        while not self._closed.is_set():
+            try:
+                info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+                family, _, _, _, sockaddr = info[0]
+                self._address = (family, sockaddr)
+                return
+            except (OSError, UnicodeError) as error:
+                self.last_error = f"cannot resolve {host}: {error}"
+                self._closed.wait(RESOLVE_RETRY_S)
+
+    @property
+    def resolved(self) -> bool:
+        """The target's address is known."""
+        return self._address is not None
 
     def send(self, sentences: list[str]) -> None:
-        """Send the sentences (ASCII)."""
+        """Send the sentences (ASCII); never blocks on a name lookup."""
+        address = self._address
+        if address is None:
+            self.errors += len(sentences)
+            return
+        family, sockaddr = address
+        sock = self._sockets.get(family)
+        if sock is None:
+            sock = self._sockets[family] = socket.socket(family, socket.SOCK_DGRAM)
+            sock.setblocking(False)
         for text in sentences:
             try:
-                self._socket.sendto(text.encode("ascii"), self.target)
+                sock.sendto(text.encode("ascii"), sockaddr)
                 self.sent += 1
-            except OSError as error:  # e.g. unreachable host: keep running, report in diagnostics
+            except (OSError, UnicodeError) as error:  # e.g. unreachable: keep running, report it
                 self.errors += 1
                 self.last_error = str(error)
 
     def close(self) -> None:
-        """Close the socket."""
-        self._socket.close()
+        """Stop the resolver and close the sockets."""
+        self._closed.set()
+        for sock in self._sockets.values():
+            sock.close()
+        self._sockets.clear()
