@@ -146,7 +146,7 @@ def test_a_full_disk_never_stops_the_sensor(context, tmp_path, monkeypatch):
     monkeypatch.setattr(bagio.BagWriter, "close", full)
     try:
         ticks = 0
-        for k in range(80):  # inputs recorded (the write fails), then ticks: the sensor keeps running
+        for _ in range(80):  # inputs recorded (the write fails), then ticks: the sensor keeps running
             t = node.get_clock().now().nanoseconds
             node._on_fix(fix_message(t, 1.0471975511965976))  # noqa: SLF001 - the callbacks under test
             node._on_vel(vel_message(t, 8.0, 6.0))  # noqa: SLF001
