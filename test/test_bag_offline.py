@@ -26,6 +26,7 @@ SAMPLE_BAGS = [
     "circulation_80",
     "fixed_foundation_60",
     "space_circulation_60",
+    "settle_60",
 ]
 
 
@@ -167,3 +168,22 @@ def test_random_torque_set_against_6_9(tmp_path):
         fixed_foundation(lat, roitenberg1964(lat)).variance(t, psd, roitenberg1964(lat)),
         rtol=1e-3,
     )
+
+
+def test_settle_bag_settles_when_the_core_does_and_a_mistuned_damping_is_caught(tmp_path):
+    """bags/settle_60 (damped switch-on, 30°): the recorded ISO settle time equals the core's switch-on
+    within one reading; judged as the undamped compass (--compass names the preset, no damping) the
+    same recording fails (it is not a free oscillation of (5.14))."""
+    import json
+
+    report = tmp_path / "settle"
+    result = cli("compare", str(BAGS / "settle_60"), "--report", str(report))
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads((report / "summary.json").read_text())
+    figures = {k: v for c in summary["checks"] for k, v in (c.get("figures") or {}).items()}
+    assert 3.0 * 3600 <= figures["settle_time_recorded_s"] <= 6.0 * 3600  # IMO A.821: within 6 h
+    assert abs(figures["settle_time_recorded_s"] - figures["settle_time_core_s"]) <= 1800.0
+    wrong = cli(
+        "compare", str(BAGS / "settle_60"), "--report", str(tmp_path / "wrong"), "--compass", "roitenberg1964"
+    )
+    assert wrong.returncode == 1, wrong.stdout

@@ -59,6 +59,7 @@ from ..rosmsg.contract import (
     KEY_GAMMA,
     KEY_OUTPUT_TIME,
     KEY_START,
+    KEY_START_ERROR,
     KEY_STARTED_AT,
     KEY_VALVE,
     MESSAGE_TYPES,
@@ -183,6 +184,7 @@ def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VE
                 KEY_CORRECTION,
                 KEY_OUTPUT_TIME,
                 KEY_VALVE,
+                KEY_START_ERROR,
                 *DAMPING_KEYS,
             ):
                 if key in values:
@@ -433,6 +435,61 @@ def prony(samples: np.ndarray, dt: float, order: int = 4) -> np.ndarray:
     return np.sort(np.unique(np.round(np.abs(np.angle(roots)) / dt, 12)))
 
 
+def check_settling(rec: Recording, params: CompassParameters, report: Report) -> None:
+    """A damped switch-on at rest: the ISO 22090-1 settle time of the recorded x1 against the core's
+    switch-on (:func:`~gyrocompass_sim.core.settle.switch_on`) with the same compass, latitude and initial
+    error, and the settle-point error against 0.75°·sec φ (IMO A.821)."""
+    from ..core.settle import ISO_READING_INTERVAL, iso_settling, switch_on
+
+    t0, _ = resimulation_start(rec)
+    latitude = float(np.mean(rec.latitude))
+    initial = math.radians(float(rec.meta.get(KEY_START_ERROR, "0") or 0.0))
+    keep = rec.dev_t >= t0
+    recorded = iso_settling(rec.dev_t[keep] - t0, rec.ballistic[keep])
+    duration = float(rec.dev_t[-1] - t0)
+    core = switch_on(params, latitude, initial, duration, 60.0)
+    theory = iso_settling(core.t, core.x[0])
+    tol = ISO_READING_INTERVAL
+    difference = float("inf")
+    if recorded.settle_time is not None and theory.settle_time is not None:
+        difference = abs(recorded.settle_time - theory.settle_time)
+    report.checks.append(
+        Check(
+            "ISO settle time vs the core's switch-on",
+            difference,
+            tol,
+            bool(difference <= tol),
+            "s",
+            f"recorded {_hours(recorded.settle_time)}, core {_hours(theory.settle_time)} (ISO readings every "
+            f"{ISO_READING_INTERVAL / 60:.0f} min: one reading of tolerance); initial error "
+            f"{math.degrees(initial):g}°",
+            {
+                "settle_time_recorded_s": recorded.settle_time,
+                "settle_time_core_s": theory.settle_time,
+                "envelope_settle_time_recorded_s": recorded.envelope_settle_time,
+            },
+        )
+    )
+    limit = math.radians(0.75) / math.cos(latitude)
+    error = abs(recorded.settle_point_error) if recorded.settle_point_error is not None else float("inf")
+    report.checks.append(
+        Check(
+            "settle-point error vs 0.75°·sec φ (IMO A.821)",
+            error,
+            limit,
+            bool(error <= limit),
+            "rad",
+            recorded.reason or f"{math.degrees(error):.3f}° against {math.degrees(limit):.3f}°",
+            {"settle_point_error_rad": recorded.settle_point_error},
+        )
+    )
+    report.series["free"] = {"t": rec.dev_t, "x1": rec.ballistic}
+
+
+def _hours(seconds: float | None) -> str:
+    return "never" if seconds is None else f"{seconds / 3600:.2f} h"
+
+
 def check_fixed_foundation(rec: Recording, params: CompassParameters, report: Report) -> None:
     """Periods of the free oscillation in the recording against ω1, ω2 of (5.14)."""
     dt = float(np.median(np.diff(rec.dev_t)))
@@ -567,7 +624,9 @@ def compare(
             )
         )
     check_velocity_deviation(rec, params, report)
-    if kind == "fixed foundation":
+    if kind == "fixed foundation" and params.damping is not None:
+        check_settling(rec, params, report)
+    elif kind == "fixed foundation":
         check_fixed_foundation(rec, params, report)
     else:
         check_ballistic(rec, params, report)

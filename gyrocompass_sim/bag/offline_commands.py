@@ -38,6 +38,8 @@ def _compass_overrides(args: argparse.Namespace) -> dict[str, object]:
         "velocity_source": args.velocity_source,
         "start_heading_error_deg": args.start_heading_error_deg,
         "accel_window_s": args.accel_window_s,
+        "damping": args.damping,
+        "valve": args.valve,
     }
 
 
@@ -146,6 +148,13 @@ def _add_node_options(p: argparse.ArgumentParser) -> None:
         "--start-heading-error-deg", type=float, default=None, help="switch-on misalignment added to α [deg]"
     )
     p.add_argument("--accel-window-s", type=float, default=None, help="velocity-fit window [s]")
+    p.add_argument(
+        "--damping",
+        choices=("none", "oil", "tilt"),
+        default=None,
+        help="node parameter damping (replay: the node's default, oil; generate: none, the paper's)",
+    )
+    p.add_argument("--valve", choices=("open", "closed", "auto"), default=None, help="node parameter valve")
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:

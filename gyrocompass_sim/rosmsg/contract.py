@@ -289,6 +289,7 @@ KEY_STATE_TIME = "state_time_s"
 KEY_OUTPUT_AGE_MAX = "output_age_max_s"
 """Node: the largest clock − stamp of an output when it was published [s] (0 in real time; under sim time up
 to one /clock step, the grid points of a step being published when the step arrives)."""
+KEY_START_ERROR = "start_heading_error_deg"
 KEY_DAMPING = "damping"
 KEY_DAMPING_K_NS = "damping_k_ns"
 KEY_DAMPING_K_EW = "damping_k_ew"
@@ -336,7 +337,7 @@ def sensor_key_values(status: SensorStatus) -> dict[str, str]:
         KEY_COMPASS: status.compass,
         KEY_EPSILON: f"{math.degrees(status.epsilon):.4f}",
         KEY_START: status.start,
-        "start_heading_error_deg": f"{status.start_heading_error_deg:g}",
+        KEY_START_ERROR: f"{status.start_heading_error_deg:g}",
         "fix_age_s": _age(status.fix_age_s),
         f"{source}_age_s": _age(status.velocity_age_s),
         "input_timeout_s": f"{status.input_timeout_s:g}",
