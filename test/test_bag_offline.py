@@ -146,6 +146,7 @@ def test_random_torque_set_against_6_9(tmp_path):
             {
                 "start": "zero",
                 "torque_psd": [0.0, 0.0, psd, 0.0],
+                "damping": "none",  # (6.9) is the undamped theory
                 "seed": seed,
                 "rate_hz": 0.1,
                 "accel_window_s": 10.0,

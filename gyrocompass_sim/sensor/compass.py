@@ -690,7 +690,8 @@ class CompassSensor:
             torque_psd=self.config.torque_psd,
             rng=np.random.default_rng(self.config.seed),
             valve=Valve(self.config.valve),
-            motion=motion,
+            # the oil at rest for the velocity without the accelerations, as the core's starts (D.2)
+            motion=MotionInput(motion.latitude, motion.v_east, motion.v_north),
         )
         self._settling = LiveSettling()
         self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
