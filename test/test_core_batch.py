@@ -1,0 +1,128 @@
+"""The batch integrator against the scalar RK4 path of simulate(), trajectory by trajectory."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gyrocompass_sim.core import (
+    Circulation,
+    ParameterError,
+    SteadyCourse,
+    course_change,
+    roitenberg1964,
+    simulate,
+    space,
+    speed_change,
+)
+from gyrocompass_sim.core.batch import Manoeuvre, integrate_batch, numba_available
+
+ENGINES = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_available(), reason="no numba"))]
+SCENARIOS = {
+    "steady": SteadyCourse(12.0, math.radians(30)),
+    "circulation": Circulation(15.0, math.pi / 2, 0.01745, start_time=25.0),
+    # the ramp starts between grid points (30.5 s) and ends at 90.5 s: those steps are split
+    "speed-change": speed_change(math.radians(10), 2.0, 14.0, 0.2, 30.5),
+    "course-change": course_change(10.0, math.radians(350), math.radians(80), math.radians(2), 15.0),
+}
+PSD = 1e-6  # N²·m²·s on M_z
+
+
+def mixed_cases():
+    cases = []
+    for params in (roitenberg1964(math.radians(60)), space()):
+        for name, scenario in SCENARIOS.items():
+            for lat_deg in (60.0, 80.0):
+                # noise with the off-grid breakpoints would split a held draw (see batch docstring)
+                psd = 0.0 if name == "speed-change" else PSD
+                cases.append((params, math.radians(lat_deg), scenario, psd))
+    return cases
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_batch_equals_the_scalar_rk4_path_on_mixed_cases(engine):
+    cases = mixed_cases()
+    duration, step = 300.0, 1.0
+    result = integrate_batch(
+        [c[0] for c in cases],
+        [c[1] for c in cases],
+        [c[2] for c in cases],
+        duration,
+        step,
+        torque_psd=[(0.0, 0.0, c[3], 0.0) for c in cases],
+        seed=list(range(len(cases))),
+        threshold=math.radians(0.5 / 60),
+        record_interval=10.0,
+        engine=engine,
+    )
+    assert not result.failed.any()
+    recorded = result.record_x()
+    for i, (params, lat, scenario, psd) in enumerate(cases):
+        ref = simulate(
+            params, scenario, lat, duration, step, max_step=step, torque_psd=(0, 0, psd, 0), seed=i
+        )
+        np.testing.assert_allclose(recorded[:, :, i].T, ref.x[:, ::10], rtol=0, atol=1e-12)
+        final = np.array([ref.alpha[-1], ref.beta[-1], ref.gamma[-1], ref.delta[-1], ref.latitude[-1]])
+        np.testing.assert_allclose(result.state[:, i], final, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(result.x_final[:, i], ref.x[:, -1], rtol=0, atol=1e-12)
+        x1 = ref.x[0]
+        assert result.max_abs_x1[i] == pytest.approx(np.max(np.abs(x1)), abs=1e-12)
+        assert result.rms_x1[i] == pytest.approx(np.sqrt(np.mean(x1**2)), abs=1e-12)
+        assert result.max_abs_alpha_star[i] == pytest.approx(np.max(np.abs(ref.alpha_star)), abs=1e-12)
+        above = np.count_nonzero(np.abs(x1[1:]) > result.threshold) * step
+        assert result.time_above[i] == pytest.approx(above, abs=step)  # a sample at the threshold may flip
+
+
+def test_manoeuvre_reproduces_the_scenarios():
+    for scenario in SCENARIOS.values():
+        manoeuvre = Manoeuvre.from_scenario(scenario)
+        assert manoeuvre.breakpoints(400.0) == pytest.approx(scenario.breakpoints(400.0))
+        for t in np.linspace(0.0, 400.0, 161):
+            a, b = manoeuvre.velocity(float(t)), scenario.velocity(float(t))
+            assert (a.v_east, a.v_north, a.a_east, a.a_north) == pytest.approx(
+                (b.v_east, b.v_north, b.a_east, b.a_north), abs=1e-12
+            )
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_kernel_trigonometry_is_accurate_to_rounding():
+    from gyrocompass_sim.core import _batch_kernel as kernel
+
+    for x in np.concatenate([np.linspace(-40.0, 40.0, 4001), [0.0, 1e-300, math.pi / 4, 1e4 + 0.3]]):
+        s, c = kernel.sincos(float(x))
+        assert abs(s - math.sin(x)) <= 4e-16 * max(1.0, abs(x) / 100) and abs(c - math.cos(x)) <= 4e-16
+    rng = np.random.default_rng(0)
+    for y, x in rng.normal(scale=[[3.0, 3.0]], size=(2000, 2)).tolist() + [
+        [0.0, 1.0],
+        [1.0, 0.0],
+        [-1.0, -1e-9],
+    ]:
+        assert abs(kernel.atan2(y, x) - math.atan2(y, x)) <= 5e-16
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_failing_trajectory_is_recorded_and_the_rest_completes(engine):
+    params = roitenberg1964(math.radians(60))
+    # steaming north at 20 m/s from 84.99°: the latitude limit of 85° is crossed after ~56 s
+    result = integrate_batch(
+        params,
+        [math.radians(84.99), math.radians(60)],
+        Manoeuvre.steady(20.0, 0.0),
+        120.0,
+        1.0,
+        engine=engine,
+    )
+    assert result.failed.tolist() == [True, False]
+    assert "latitude" in result.failure[0] and result.failure[1] is None
+    t_fail = float(result.failure[0].split("t = ")[1].split(" s")[0])
+    assert t_fail == pytest.approx(math.radians(0.01) * params.earth.radius / 20.0, abs=1.5)
+
+
+def test_bad_batch_input_names_the_input():
+    params = roitenberg1964(math.radians(60))
+    with pytest.raises(ParameterError, match="duration"):
+        integrate_batch(params, 1.0, Manoeuvre(), 10.5, 1.0)
+    with pytest.raises(ParameterError, match="latitude"):
+        integrate_batch(params, math.radians(86), Manoeuvre(), 10.0, 1.0)
+    with pytest.raises(ParameterError, match="manoeuvre has 2 entries"):
+        integrate_batch(params, [0.1, 0.2, 0.3], [Manoeuvre(), Manoeuvre()], 10.0, 1.0)
