@@ -21,6 +21,9 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_core
 
     cli_core.add_subcommands(sub)
+    from .campaign import cli as campaign_cli
+
+    campaign_cli.add_subcommands(sub)
     # Bag commands need the ROS message packages; without them the core commands still work.
     for module in ("commands", "offline_commands"):
         try:

@@ -43,7 +43,8 @@ MAX_DPHI = 0.01
 MOT_SPEED, MOT_COURSE, MOT_S_RATE, MOT_S_T0, MOT_S_T1, MOT_C_RATE, MOT_C_T0, MOT_C_T1 = range(8)
 N_MOT = 8
 
-_FLAGS = {"contract"}  # FMA contraction only: no reassociation (it would undo Cody–Waite), NaNs kept
+_FLAGS = False  # strict IEEE: no FMA contraction, so the vector body and the scalar remainder of a loop
+# give the same bits and a trajectory does not depend on its place in the batch (or the chunking)
 
 # π/2 in three 33-bit parts (fdlibm): k·PIO2_1 and k·PIO2_2 are exact for |k| < 2**20.
 PIO2_1 = 1.57079632673412561417e00
