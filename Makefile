@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-noros lint bench venv clean
+.PHONY: demo test test-noros lint bench venv clean sweep-demo
 
 venv: $(STAMP)
 
@@ -17,6 +17,10 @@ $(STAMP): requirements-ros.txt requirements-dev.txt setup.py
 
 demo: $(STAMP)
 	$(PY) -m gyrocompass_sim.demo --output-dir out/demo
+
+# A small campaign (config/sweeps/example.yaml, the SPEC of issue 10) on a LocalCluster.
+sweep-demo: $(STAMP)
+	$(PY) -m gyrocompass_sim.cli sweep config/sweeps/example.yaml --output out/sweep-demo --overwrite
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check gyrocompass_sim test bench
@@ -37,6 +41,8 @@ test-noros: $(NOROS)/.installed
 
 bench: $(STAMP)
 	$(PY) bench/bench_core.py
+	$(PY) bench/bench_batch.py
+	$(PY) bench/bench_startup.py
 	$(PY) bench/bench_replay.py
 	$(PY) bench/bench_record.py
 	$(PY) bench/bench_node.py
