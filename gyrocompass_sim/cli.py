@@ -13,9 +13,12 @@ from collections.abc import Sequence
 
 from .core.params import ParameterError
 
+CORE_COMMANDS = ("theory", "simulate", "montecarlo", "sweep")
+"""Subcommands that need neither ROS nor the bag modules (their parser skips importing those)."""
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
+
+def build_parser(*, bag_commands: bool = True) -> argparse.ArgumentParser:
+    """The argument parser with every subcommand (``bag_commands=False``: the core ones only)."""
     parser = argparse.ArgumentParser(prog="gyrocompass-sim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     from . import cli_core
@@ -25,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     campaign_cli.add_subcommands(sub)
     # Bag commands need the ROS message packages; without them the core commands still work.
-    for module in ("commands", "offline_commands"):
+    for module in ("commands", "offline_commands") if bag_commands else ():
         try:
             bag_module = importlib.import_module(f".bag.{module}", __package__)
         except ImportError:  # pragma: no cover - ROS wheels not installed
@@ -36,7 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gyrocompass-sim`` console script."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # A core subcommand does not pay for importing the bag/ROS modules (start-up time).
+    parser = build_parser(bag_commands=not (argv and argv[0] in CORE_COMMANDS))
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -201,8 +201,8 @@ def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> No
     try:
         writer = csv.writer(target)
         writer.writerow(header)
-        for row in rows:
-            writer.writerow([repr(float(v)) for v in row])
+        for row in np.asarray(rows, dtype=float).tolist():
+            writer.writerow([repr(v) for v in row])
     finally:
         if target is not sys.stdout:
             target.close()
@@ -238,12 +238,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
-    result = simulate(
-        params,
-        scenario,
-        latitude,
-        duration,
-        interval,
+    options = dict(
         start=args.start,
         model=args.model,
         fixed_latitude=args.fixed_latitude,
@@ -252,6 +247,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         method=args.method,
         max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
     )
+    from .core.batch import simulate_compiled
+
+    # The compiled kernel where it applies (same numbers to rounding, ~100x faster), else the core.
+    result = simulate_compiled(params, scenario, latitude, duration, interval, **options)
+    if result is None:
+        result = simulate(params, scenario, latitude, duration, interval, **options)
     rows = simulation_rows(result)
     write_csv(args.output, SIMULATE_COLUMNS, rows)
     if args.plot:

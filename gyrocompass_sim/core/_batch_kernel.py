@@ -462,3 +462,50 @@ def advance(
             record[record_pos] = state
             record_pos += 1
     return ev_pos, record_pos
+
+
+@njit(fastmath=_FLAGS, cache=CACHE)
+def run_serial(
+    y: np.ndarray,
+    par: np.ndarray,
+    mot: np.ndarray,
+    t_grid: np.ndarray,
+    t_left: np.ndarray,
+    ev_step: np.ndarray,
+    ev_t0: np.ndarray,
+    ev_t1: np.ndarray,
+    ev_t1_left: np.ndarray,
+    record_every: int,
+    record: np.ndarray,
+) -> None:
+    """One noise-free trajectory (column 0 of ``par``, ``mot``) from state ``y`` (5,) over the whole
+    grid in one compiled loop, the state stored in ``record[j]`` every ``record_every`` steps
+    (``record[0]`` is the start). Events as in :func:`advance` (this trajectory's only)."""
+    p = _par(par, 0)
+    mo = _mot(mot, 0)
+    y0, y1, y2, y3, y4 = y[0], y[1], y[2], y[3], y[4]
+    record[0, 0], record[0, 1], record[0, 2], record[0, 3], record[0, 4] = y0, y1, y2, y3, y4
+    ev_pos = 0
+    pos = 1
+    for k in range(t_grid.shape[0] - 1):
+        if ev_pos < ev_step.shape[0] and ev_step[ev_pos] == k:
+            while ev_pos < ev_step.shape[0] and ev_step[ev_pos] == k:
+                s0 = ev_t0[ev_pos]
+                y0, y1, y2, y3, y4 = _rk4(
+                    y0, y1, y2, y3, y4, s0, ev_t1[ev_pos] - s0, ev_t1_left[ev_pos], p, mo, 0.0, 0.0, 0.0, 0.0
+                )
+                ev_pos += 1
+        else:
+            t = t_grid[k]
+            y0, y1, y2, y3, y4 = _rk4(
+                y0, y1, y2, y3, y4, t, t_grid[k + 1] - t, t_left[k], p, mo, 0.0, 0.0, 0.0, 0.0
+            )
+        if (k + 1) % record_every == 0:
+            record[pos, 0], record[pos, 1], record[pos, 2], record[pos, 3], record[pos, 4] = (
+                y0,
+                y1,
+                y2,
+                y3,
+                y4,
+            )
+            pos += 1

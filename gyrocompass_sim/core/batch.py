@@ -151,6 +151,15 @@ class Manoeuvre:
             times.update((self.turn_start, self.turn_end))
         return sorted(t for t in times if 0.0 < t < t_end)
 
+    def speed_and_course(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Speed [m/s] and course [rad] at the times t [s] (arrays; as :meth:`velocity`)."""
+        t = np.asarray(t, dtype=float)
+        ramp = np.clip(t, self.speed_start, self.speed_end) - self.speed_start
+        speed = self.speed + self.speed_rate * np.where(t >= self.speed_start, ramp, 0.0)
+        turn = np.minimum(t, self.turn_end) - self.turn_start
+        course = self.course + self.turn_rate * np.where(t >= self.turn_start, turn, 0.0)
+        return speed, course
+
     def max_speed(self) -> float:
         """The largest speed over ground of the manoeuvre [m/s]."""
         return max(self.speed, self.speed + self.speed_rate * (self.speed_end - self.speed_start))
@@ -656,3 +665,106 @@ def _advance_numpy(
             record[rec_pos] = state
             rec_pos += 1
     return ev_pos, rec_pos
+
+
+def simulate_compiled(
+    params: CompassParameters,
+    scenario: Scenario,
+    latitude: float,
+    duration: float,
+    output_interval: float,
+    **options: Any,
+) -> Any:
+    """:func:`.integrate.simulate` through the compiled kernel, or None when it does not apply.
+
+    It applies to the nonlinear model with ``method='rk4'``, no random torque, a scenario with a
+    :class:`Manoeuvre` form, numba installed and no option it does not know (so a future option of
+    ``simulate`` falls back to it). The result equals ``simulate``'s to rounding (RK4 on the same
+    grid: output times and breakpoints, substeps ≤ ``max_step``).
+    """
+    from .equilibrium import steady_start, zero_start
+    from .integrate import SimulationResult
+
+    known = {"start", "model", "fixed_latitude", "torque_psd", "seed", "method", "max_step"}
+    if set(options) - known or not numba_available():
+        return None
+    if options.get("model", "nonlinear") != "nonlinear" or options.get("method", "rk4") != "rk4":
+        return None
+    if any(float(v) != 0.0 for v in options.get("torque_psd", (0.0, 0.0, 0.0, 0.0))):
+        return None
+    try:
+        manoeuvre = Manoeuvre.from_scenario(scenario)
+    except ParameterError:
+        return None
+    check_range("duration", duration, 0.0, None, low_open=True, unit=" s")
+    check_range("output_interval", output_interval, 0.0, duration, low_open=True, unit=" s")
+    max_step = check_range("max_step", options.get("max_step", 1.0), 0.0, 60.0, low_open=True, unit=" s")
+    start = options.get("start", "zero")
+    if start not in ("zero", "steady"):
+        raise ParameterError(f"start = {start!r} is not one of zero, steady")
+    params.check_latitude(latitude, "latitude")
+    from . import _batch_kernel as kernel
+
+    n_out = int(math.floor(duration / output_interval + 1e-9)) + 1
+    per_output = max(1, math.ceil(output_interval / max_step - 1e-9))
+    t_out = np.arange(n_out) * output_interval
+    # The grid of simulate(): each output interval split into equal substeps ≤ max_step.
+    t_grid = (
+        t_out[:-1, None] + (t_out[1:] - t_out[:-1])[:, None] * (np.arange(per_output) / per_output)
+    ).ravel()
+    t_grid = np.append(t_grid, t_out[-1])
+    t_left = np.nextafter(t_grid[1:], t_grid[:-1])
+    v = manoeuvre.velocity(0.0)
+    motion = MotionInput(latitude, v.v_east, v.v_north, v.a_east, v.a_north)
+    y = np.array(
+        [*(zero_start(motion, params) if start == "zero" else steady_start(motion, params)), latitude]
+    )
+    c = {
+        "two_b": np.array([params.angular_momentum]),
+        "kappa": np.array([params.spring_constant]),
+        "lp": np.array([params.pendulous_moment]),
+        "lm": np.array([params.pendulous_mass_offset]),
+        "epsilon": np.array([params.epsilon]),
+        "radius": np.array([params.earth.radius]),
+        "rotation_rate": np.array([params.earth.rotation_rate]),
+        "lat_limit": np.array([params.latitude_limit]),
+        "lat_on": np.array([0.0 if options.get("fixed_latitude", False) else 1.0]),
+    }
+    for name in _MOT_KEYS:
+        c[name] = np.array([getattr(manoeuvre, name)], dtype=float)
+    par, mot = _packed(c)
+    ev = _events([manoeuvre], t_grid, float(t_grid[-1]))
+    states = np.empty((n_out, 5))
+    kernel.run_serial(y, par, mot, t_grid, t_left, ev.step, ev.t0, ev.t1, ev.t1_left, per_output, states)
+    if not np.all(np.isfinite(states)):
+        raise FloatingPointError("the compass state became non-finite")
+    # The columns of integrate._result, vectorised: α* (3.3) and δ* (4.2) at the current V and φ.
+    speed, course = manoeuvre.speed_and_course(t_out)
+    v_east, v_north = speed * np.sin(course), speed * np.cos(course)
+    v_abs_e = params.earth.radius * params.earth.rotation_rate * np.cos(states[:, 4]) + v_east
+    alpha_star = np.arctan2(v_north, v_abs_e)
+    delta_star = housing_equilibrium_array(
+        np.hypot(v_abs_e, v_north),
+        params.angular_momentum,
+        params.spring_constant,
+        params.epsilon,
+        params.earth.radius,
+    )
+    alpha, beta, gamma, delta = (states[:, j].copy() for j in range(4))
+    x = np.vstack(
+        [np.remainder(alpha - alpha_star + np.pi, 2 * np.pi) - np.pi, beta, gamma, delta - delta_star]
+    )
+    return SimulationResult(
+        t=t_out,
+        latitude=states[:, 4].copy(),
+        v_east=v_east,
+        v_north=v_north,
+        course=np.mod(course, 2 * np.pi),
+        alpha=alpha,
+        beta=beta,
+        gamma=gamma,
+        delta=delta,
+        alpha_star=alpha_star,
+        delta_star=delta_star,
+        x=x,
+    )

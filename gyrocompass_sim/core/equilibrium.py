@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, root
 
 from .dynamics import ModelConstants, frame_of, rates_from_frame
 from .motion import MotionInput
@@ -67,12 +66,38 @@ def housing_equilibrium(speed: float, params: CompassParameters) -> float:
             )
         return math.asin(sine)
 
-    def h(delta: float) -> float:
-        return two_b * math.sin(eps - delta) * speed / (r * math.cos(delta)) - kappa * math.sin(delta)
-
     if speed == 0.0:
         return 0.0
-    return brentq(h, 0.0, eps, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    return _decreasing_root(two_b * speed / r, kappa, eps)
+
+
+def _decreasing_root(a: float, kappa: float, eps: float) -> float:
+    """The root of h(δ) = a sin(ε − δ)/cos δ − κ sin δ on [0, ε] (h(0) > 0 > h(ε), strictly decreasing):
+    Newton's method kept inside a shrinking bracket, to rounding. Pure Python, so that the equilibrium
+    does not need scipy.optimize (its import alone is ~0.5 s of a command's start-up)."""
+    lo, hi = 0.0, eps
+    x = 0.5 * (lo + hi)
+    for _ in range(200):
+        s, c = math.sin(x), math.cos(x)
+        se, ce = math.sin(eps - x), math.cos(eps - x)
+        h = a * se / c - kappa * s
+        if h > 0.0:
+            lo = x
+        elif h < 0.0:
+            hi = x
+        else:
+            return x
+        slope = a * (-ce * c + se * s) / (c * c) - kappa * c  # h'(δ) < 0
+        step = h / slope
+        new = x - step
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)  # Newton left the bracket: bisect
+        if new == x or hi - lo <= 2.0 * np.finfo(float).eps * max(abs(x), 1e-300):
+            return new
+        if abs(new - x) <= 2.0 * np.finfo(float).eps * abs(x):
+            return new
+        x = new
+    return x
 
 
 def housing_equilibrium_rate(
@@ -126,6 +151,8 @@ def steady_start(motion: MotionInput, params: CompassParameters) -> tuple[float,
     frame = frame_of(steady, constants)
     guess = np.array(zero_start(steady, params))
     scale = np.array([1e-4, 1e-4, 1e-4, 1e-4])  # rad/s: rates of order U
+
+    from scipy.optimize import root  # here, not at import: it costs ~0.5 s of start-up
 
     def residual(x: np.ndarray) -> np.ndarray:
         return np.array(rates_from_frame(x[0], x[1], x[2], x[3], frame, constants)) / scale

@@ -13,7 +13,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .dynamics import ModelConstants, Trig, frame_and_acceleration, frame_of, rates_from_frame
 from .equilibrium import equilibrium, steady_start, wrap_angle, zero_start
@@ -292,6 +291,8 @@ def _adaptive_over_grid(
     max_step: float,
 ) -> np.ndarray:
     """DOP853 (scipy ``solve_ivp``) restarted at each breakpoint; dense output at the output times."""
+    from scipy.integrate import solve_ivp  # here, not at import (start-up time)
+
     zero = (0.0, 0.0, 0.0, 0.0)
     edges = [0.0, *[b for b in breakpoints if 0.0 < b < t_out[-1]], float(t_out[-1])]
     states = np.empty((len(t_out), len(y0)))

@@ -8,7 +8,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from .dynamics import ModelConstants, velocity_frame
 from .equilibrium import housing_equilibrium, housing_equilibrium_rate
@@ -139,6 +138,8 @@ class FixedFoundation:
 
     def weighting_matrix_expm(self, t: float) -> np.ndarray:
         """N(t) = exp(−f(0) t), the impulse response of f(D)X = y (5.24)."""
+        from scipy.linalg import expm  # here, not at import (start-up time)
+
         return expm(-self.system_matrix() * t)
 
     def adjugate_coefficients(self, omega: float) -> np.ndarray:
