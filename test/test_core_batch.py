@@ -126,3 +126,42 @@ def test_bad_batch_input_names_the_input():
         integrate_batch(params, math.radians(86), Manoeuvre(), 10.0, 1.0)
     with pytest.raises(ParameterError, match="manoeuvre has 2 entries"):
         integrate_batch(params, [0.1, 0.2, 0.3], [Manoeuvre(), Manoeuvre()], 10.0, 1.0)
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_compiled_simulate_equals_simulate(name):
+    from gyrocompass_sim.core.batch import simulate_compiled
+
+    params = roitenberg1964(math.radians(70))
+    lat = math.radians(70)
+    for options in ({}, {"max_step": 0.7, "start": "steady"}, {"fixed_latitude": True}):
+        ref = simulate(params, SCENARIOS[name], lat, 1200.0, 10.0, **options)
+        fast = simulate_compiled(params, SCENARIOS[name], lat, 1200.0, 10.0, **options)
+        np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.alpha, ref.alpha, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.latitude, ref.latitude, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(fast.delta_star, ref.delta_star, rtol=0, atol=1e-14)
+        np.testing.assert_array_equal(fast.t, ref.t)
+    # where it does not apply it declines, and the caller uses simulate()
+    assert simulate_compiled(params, SCENARIOS[name], lat, 100.0, 10.0, model="linear") is None
+    assert simulate_compiled(params, SCENARIOS[name], lat, 100.0, 10.0, torque_psd=(0, 0, 1e-6, 0)) is None
+    assert simulate_compiled(params, SCENARIOS[name], lat, 100.0, 10.0, damping=1.0) is None
+
+
+def test_theory_does_not_import_scipy_or_the_bag_modules():
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+
+    code = (
+        "import sys; from gyrocompass_sim.cli import main; main(['theory', '--latitude-deg', '60']); "
+        "heavy = ('scipy', 'gyrocompass_sim.bag', 'rclpy', 'numba'); "
+        "print(sorted(m for m in sys.modules if m.startswith(heavy)))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]"
