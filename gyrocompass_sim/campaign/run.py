@@ -164,6 +164,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
         traj_of_point.setdefault(k, []).append(j)
     wanted = s["metrics"]
     variance_frames = []
+    recorded = None
     for k, point in enumerate(task.points):
         point_id = task.chunk.first + k
         base = {name: point[name] for name in s["axes"]}
@@ -180,7 +181,9 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
                 else:
                     final_var[comp] = math.nan
             if result.record_state is not None and spec.value(point, "torque_psd") > 0 and len(ok) >= 2:
-                rec = result.record_x()[:, :, ok]
+                if recorded is None:
+                    recorded = result.record_x()  # x at the recording times, every trajectory, once
+                rec = recorded[:, :, ok]
                 var = np.var(rec, axis=2, ddof=1)
                 variance_frames.append(
                     pd.DataFrame(
@@ -197,7 +200,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
                 **base,
                 "point": point_id,
                 "run": run,
-                "seed": run_seed(s["seed"], point, run),
+                "seed": seeds[js[run]] if js else run_seed(s["seed"], point, run),
             }
             if k in point_failure:
                 values = dict.fromkeys((METRICS[m] for m in wanted), math.nan)

@@ -243,7 +243,7 @@ def _batch_size(*values: Any) -> int:
 def housing_equilibrium_array(
     speed: np.ndarray, two_b: np.ndarray, kappa: np.ndarray, epsilon: np.ndarray, radius: np.ndarray
 ) -> np.ndarray:
-    """δ* of (4.2) for arrays (bisection on the strictly decreasing h(δ) of PHYSICS.md §6, to rounding;
+    """δ* of (4.2) for arrays (Newton in a bracket on the strictly decreasing h(δ) of PHYSICS.md §6;
     the closed form sin δ* = 2BV/(κR) for ε = π/2). NaN where there is no root."""
     speed, two_b, kappa, epsilon, radius = np.broadcast_arrays(
         *(np.asarray(v, dtype=float) for v in (speed, two_b, kappa, epsilon, radius))
@@ -256,14 +256,24 @@ def housing_equilibrium_array(
     rest = ~space
     if rest.any():
         v, b2, k, e, r = (a[rest] for a in (speed, two_b, kappa, epsilon, radius))
+        a_coef = b2 * v / r
         lo, hi = np.zeros_like(v), e.copy()
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            h = b2 * np.sin(e - mid) * v / (r * np.cos(mid)) - k * np.sin(mid)
-            positive = h > 0
-            lo = np.where(positive, mid, lo)
-            hi = np.where(positive, hi, mid)
-        out[rest] = np.where(v == 0.0, 0.0, 0.5 * (lo + hi))
+        x = 0.5 * (lo + hi)
+        for _ in range(200):  # Newton kept inside the bracket (as equilibrium._decreasing_root)
+            sx, cx, se, ce = np.sin(x), np.cos(x), np.sin(e - x), np.cos(e - x)
+            h = a_coef * se / cx - k * sx
+            lo = np.where(h > 0, x, lo)
+            hi = np.where(h < 0, x, hi)
+            slope = a_coef * (-ce * cx + se * sx) / (cx * cx) - k * cx
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = np.where(h == 0, x, x - h / slope)
+            new = np.where((new > lo) & (new < hi) | (h == 0), new, 0.5 * (lo + hi))
+            done = np.abs(new - x) <= 2.0 * np.finfo(float).eps * np.abs(x)
+            x = new
+            if done.all():
+                break
+        out[rest] = np.where(v == 0.0, 0.0, x)
+
     return out
 
 
@@ -399,9 +409,11 @@ def integrate_batch(
     for k0 in range(0, n_steps, block):
         count = min(block, n_steps - k0)
         if len(noisy_traj):
+            drawn = np.empty((len(noisy_traj), count, 4))
+            for row, rng in enumerate(rngs.values()):
+                rng.standard_normal(out=drawn[row])  # each trajectory's own stream, contiguous
             normals = np.zeros((count, 4, n))
-            for i, rng in rngs.items():
-                normals[:, :, i] = rng.standard_normal((count, 4))
+            normals[:, :, noisy_traj] = drawn.transpose(1, 2, 0)
         else:
             normals = np.zeros((count, 0, 0))
         step_h = np.diff(t_grid[k0 : k0 + count + 1])
