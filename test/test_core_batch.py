@@ -165,3 +165,22 @@ def test_theory_does_not_import_scipy_or_the_bag_modules():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "[]"
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_trajectory_does_not_depend_on_its_place_in_the_batch(engine):
+    """Bitwise: alone (the compiled loop's scalar remainder) or inside a batch (its vector body)."""
+    kinds = [Manoeuvre.from_scenario(s) for s in SCENARIOS.values()]
+    n = 13
+    params = [roitenberg1964(math.radians(60)) if i % 3 else space() for i in range(n)]
+    lats = list(np.radians(np.linspace(50, 80, n)))
+    mans = [kinds[i % 4] for i in range(n)]
+    psd = [(0.0, 0.0, PSD if i % 2 else 0.0, 0.0) for i in range(n)]
+    full = integrate_batch(params, lats, mans, 120.0, 1.0, torque_psd=psd, seed=list(range(n)), engine=engine)
+    for i in range(n):
+        one = integrate_batch(
+            params[i], lats[i], mans[i], 120.0, 1.0, torque_psd=psd[i], seed=i, engine=engine
+        )
+        assert np.array_equal(one.state[:, 0], full.state[:, i])
+        assert np.array_equal(one.x_final[:, 0], full.x_final[:, i])
+        assert (one.max_abs_x1[0], one.rms_x1[0]) == (full.max_abs_x1[i], full.rms_x1[i])
