@@ -149,6 +149,17 @@ def test_a_bad_spec_exits_2_with_one_line_before_any_work(tmp_path, change, name
     assert not out.exists()
 
 
+def test_an_unreachable_scheduler_exits_2_before_any_work(tmp_path):
+    spec = write_spec(tmp_path / "small.yaml", SMALL)
+    done = sweep(
+        spec, "--output", tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{free_port()}", timeout=120
+    )
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--scheduler" in lines[0], done.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_point_failing_at_run_time_is_recorded_and_the_rest_completes(tmp_path):
     # steaming north at 20 m/s from 84.99°: the 85° latitude limit is crossed after ~56 s
     document = {**SMALL, "manoeuvre": "steady", "runs": 1, "torque_psd": 0.0}

@@ -14,7 +14,7 @@ from ..progress import Progress
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Validate the SPEC and the output directory (exit 2 before any work), then run the sweep."""
-    from .run import execute, prepare_output
+    from .run import check_scheduler, execute, prepare_output
     from .spec import SpecError, load_spec
 
     spec = load_spec(args.spec)
@@ -28,6 +28,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise SpecError(f"--workers = {args.workers} is not a positive integer")
     if args.resume and args.overwrite:
         raise SpecError("--resume and --overwrite exclude each other")
+    if args.scheduler not in (None, "synchronous"):
+        check_scheduler(args.scheduler)
     output = Path(args.output)
     prepare_output(output, spec, args.resume, args.overwrite)
     with Progress("sweep", sys.stderr) as progress:

@@ -272,6 +272,20 @@ def prepare_output(output: Path, spec: SweepSpec, resume: bool, overwrite: bool)
     (output / CHUNK_DIR).mkdir(parents=True, exist_ok=True)
 
 
+def check_scheduler(address: str, timeout: float = 5.0) -> None:
+    """Fail before any work (exit 2) if the dask scheduler at ``address`` cannot be reached."""
+    import logging
+
+    from dask.distributed import Client
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    try:
+        with Client(address, timeout=timeout):
+            pass
+    except (OSError, TimeoutError, ValueError, TypeError) as error:
+        raise OutputError(f"--scheduler {address}: cannot connect ({type(error).__name__})") from None
+
+
 @dataclass
 class SweepOutcome:
     """What :func:`execute` did: chunk counts, computed chunk indices, wall time [s], workers."""
