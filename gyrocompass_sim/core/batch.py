@@ -30,6 +30,10 @@ from .motion import Circulation, LegSequence, MotionInput, Scenario, SteadyCours
 from .params import CompassParameters, ParameterError, check_range
 
 ENGINES = ("auto", "numba", "numpy")
+N_STATE = 5
+"""Rows of a batch state: the angles α, β, γ, δ (rows 0..3) and the latitude φ (the last row). A model
+with more states (damping, issue 8) adds rows before φ: the kernel's tuples in ``_rates``/``_rk4`` and
+the row loops then grow with it; the host code here only uses N_STATE and the last row for φ."""
 
 
 @dataclass(frozen=True)
@@ -380,7 +384,7 @@ def integrate_batch(
     if initial_state is None:
         state = _initial_states(params_l, lat_l, man_l, start_l)
     else:
-        state = np.array(initial_state, dtype=float).reshape(5, n).copy()
+        state = np.array(initial_state, dtype=float).reshape(N_STATE, n).copy()
     t_grid = np.arange(n_steps + 1) * step
     t_left = np.nextafter(t_grid[1:], t_grid[:-1])
     events = _events(man_l, t_grid, duration)
@@ -391,7 +395,7 @@ def integrate_batch(
         check_range("record_interval", record_interval, step, duration, unit=" s")
         record_every = max(1, round(record_interval / step))
     n_rec = n_steps // record_every if record_every else 0
-    record = np.empty((n_rec + 1, 5, n)) if record_every else np.empty((0, 5, n))
+    record = np.empty((n_rec + 1, N_STATE, n)) if record_every else np.empty((0, N_STATE, n))
     if record_every:
         record[0] = state
     x0 = _deviations(state, 0.0, c, man_l)
@@ -473,7 +477,7 @@ def _initial_states(
     from .equilibrium import steady_start, zero_start
 
     cache: dict[tuple, tuple[float, ...]] = {}
-    state = np.empty((5, len(params_l)))
+    state = np.empty((N_STATE, len(params_l)))
     for i, (p, lat, m, mode) in enumerate(zip(params_l, lat_l, man_l, start_l, strict=True)):
         if mode not in ("zero", "steady"):
             raise ParameterError(f"start = {mode!r} is not one of zero, steady")
