@@ -190,7 +190,7 @@ def _plots(
             point = points[int(point_id)]
             group = group.sort_values("t_s")
             t = group["t_s"].to_numpy(float)
-            label = f"φ={point['latitude_deg']:g}°"
+            label = f"φ={point['latitude_deg']:g}°, S={spec.value(point, 'torque_psd'):g}"
             at_rest = spec.manoeuvre == "steady" and spec.value(point, "speed_mps") == 0.0
             params = compass_for(spec, point)
             ff_theory = fixed_foundation(math.radians(point["latitude_deg"]), params).variance(
