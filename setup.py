@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/config/sweeps", glob("config/sweeps/*.yaml")),
     ],
     package_data={package_name: ["config/*.yaml"]},
     include_package_data=True,

@@ -12,6 +12,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -229,8 +230,8 @@ def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> No
     try:
         writer = csv.writer(target)
         writer.writerow(header)
-        for row in rows:
-            writer.writerow([repr(float(v)) for v in row])
+        for row in np.asarray(rows, dtype=float).tolist():
+            writer.writerow([repr(v) for v in row])
     finally:
         if target is not sys.stdout:
             target.close()
@@ -273,14 +274,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
-    from .core.damping import Valve
-
-    result = simulate(
-        params,
-        scenario,
-        latitude,
-        duration,
-        interval,
+    options: dict[str, Any] = dict(
         start=args.start,
         model=args.model,
         fixed_latitude=args.fixed_latitude,
@@ -288,8 +282,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         seed=args.seed,
         method=args.method,
         max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
-        valve=Valve(args.valve),
     )
+    if params.damping is not None:  # the compiled kernel is undamped: it declines the valve option
+        from .core.damping import Valve
+
+        options["valve"] = Valve(args.valve)
+    from .core.batch import simulate_compiled
+
+    # The compiled kernel where it applies (same numbers to rounding, ~100x faster), else the core.
+    result = simulate_compiled(params, scenario, latitude, duration, interval, **options)
+    if result is None:
+        result = simulate(params, scenario, latitude, duration, interval, **options)
     rows = simulation_rows(result)
     from .cli_damping import DAMPED_COLUMNS
 

@@ -13,7 +13,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .damping import (
     DampingConstants,
@@ -380,6 +379,8 @@ def _adaptive_over_grid(
     on_interval: Callable[[float, float], None] | None = None,
 ) -> np.ndarray:
     """DOP853 (scipy ``solve_ivp``) restarted at each breakpoint; dense output at the output times."""
+    from scipy.integrate import solve_ivp  # here, not at import (start-up time)
+
     zero = (0.0, 0.0, 0.0, 0.0)
     edges = [0.0, *[b for b in breakpoints if 0.0 < b < t_out[-1]], float(t_out[-1])]
     states = np.empty((len(t_out), len(y0)))
