@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_lyapunov
 
 from .damping import DampingConstants, damped_rates_from_frame, damped_steady_state
 from .dynamics import ModelConstants, frame_of
@@ -140,6 +139,8 @@ class DampedFoundation:
         dev0 = np.asarray(x0, dtype=float) - self.settled
         out = np.empty((6, len(t)))
         for i, ti in enumerate(np.asarray(t, dtype=float)):
+            from scipy.linalg import expm  # here: theory's start-up skips scipy
+
             out[:, i] = self.settled + expm(self.matrix * ti) @ dev0
         return out
 
@@ -263,6 +264,8 @@ class RandomTorqueCovariance:
         big[:n, :n] = -self.a
         big[:n, n:] = q
         big[n:, n:] = self.a.T
+        from scipy.linalg import expm  # here: theory's start-up skips scipy
+
         e = expm(big * h)
         phi = e[n:, n:].T  # e^{Ah}
         p = phi @ e[:n, n:]
@@ -294,6 +297,8 @@ def random_torque_covariance(
     else:
         raise ParameterError(f"linearisation = {linearisation!r} is not one of jacobian, D.5")
     stable = bool(np.all(np.linalg.eigvals(a).real < 0))
+    from scipy.linalg import solve_continuous_lyapunov  # here: theory's start-up skips scipy
+
     p_inf = solve_continuous_lyapunov(a, -torque_psd_z * np.outer(b, b)) if stable else None
     return RandomTorqueCovariance(a, b, torque_psd_z, p_inf)
 
