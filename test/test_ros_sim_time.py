@@ -196,6 +196,11 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
         f"overall {np.abs(d_x1).max() / ARCMIN:.3f}'; "
         f"{len(rows)} outputs\n{(tmp_path / 'compass.log').read_text()[-2000:]}"
     )
+    rms_deg = float(np.degrees(np.sqrt(np.mean(d_heading[away] ** 2))))
+    print(
+        f"present heading vs truth at 100x: RMS {rms_deg:.4f} deg away from the kink; "
+        + report.split("\n")[0]
+    )
     assert np.abs(ref.x[0]).max() > 10 * ARCMIN
     assert np.abs(d_heading[away]).max() < 0.2 * ARCMIN, report
     assert np.abs(d_x1[away]).max() < 0.2 * ARCMIN, report
