@@ -15,8 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from gyrocompass_sim.voyage import NothingUsable, build_voyage, load_voyage, read_log
-from gyrocompass_sim.voyage.records import NS
+pytest.importorskip("pynmea2", reason="the NMEA importer needs pynmea2 (requirements-ros.txt)")
+pytest.importorskip("gpxpy", reason="the GPX importer needs gpxpy (requirements-ros.txt)")
+
+from gyrocompass_sim.voyage import NothingUsable, build_voyage, load_voyage, read_log  # noqa: E402
+from gyrocompass_sim.voyage.records import NS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SLICES = ROOT / "test" / "data" / "realdata"

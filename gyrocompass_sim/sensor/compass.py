@@ -1030,12 +1030,12 @@ class CompassSensor:
             v_east, v_north = ve0 + f * (ve1 - ve0), vn0 + f * (vn1 - vn0)
             newest_clock = t0 + offset
         else:
-            end = self.estimator.estimate_at(newest)
+            end = self.estimator.estimate_at(newest + 1)  # the fit over the last whole window, at its end
             if end is None or not end.ready:
                 return motion, None
             newest_clock = newest + offset
             age = min((now - newest_clock) / NS, timeout)
-            _, v_east, v_north = self._held
+            _, v_east, v_north = self._held  # the newest sample itself: exact at a kink, unlike a fit
             a_east, a_north = end.a_east, end.a_north
             v_east += a_east * age
             v_north += a_north * age
