@@ -42,6 +42,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as error:
         print(f"gyrocompass-sim {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # stdout closed early (``| head``): not an error of the command
+        sys.stderr.close()
+        return 141
+    except OSError as error:  # a write that failed after the checks (disk full, removed folder)
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"gyrocompass-sim {args.command}: error: {where}{error.strerror or error}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
 

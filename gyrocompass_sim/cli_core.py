@@ -26,8 +26,9 @@ from .core import (
     simulate,
 )
 from .core.motion import Scenario
-from .core.params import check_range
+from .core.params import ParameterError, check_range
 from .core.scenarios import ScenarioSpec
+from .outputs import check_distinct, check_file
 from .progress import Progress
 
 SIMULATE_COLUMNS = (
@@ -223,6 +224,42 @@ def _check_speed_has_equilibrium(
         equilibrium(MotionInput(latitude, v.v_east, v.v_north), params)
 
 
+MAX_ROWS = 10_000_000
+"""Most output rows (``--duration`` / ``--output-interval``) a command accepts."""
+MAX_STEPS = 100_000_000
+"""Most integration steps (``--duration`` / step) of one trajectory a command accepts."""
+MAX_TRAJECTORY_STEPS = 10_000_000_000
+"""Most ``--runs`` × steps of ``montecarlo`` (about an hour on one core)."""
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(flag: str, value: int) -> int:
+    """A random seed: an integer in [0, 2^63 − 1] (numpy refuses negative seeds)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
+        raise ParameterError(f"{flag} = {value!r} is outside the allowed range [0, 2^63 - 1]")
+    return value
+
+
+def check_work(duration: float, interval: float, step: float | None, runs: int = 1) -> None:
+    """Refuse requests whose size alone is absurd (rows, integration steps) before allocating them."""
+    rows = duration / interval
+    if rows > MAX_ROWS:
+        raise ParameterError(
+            f"--duration / --output-interval = {rows:.3g} output rows; at most {MAX_ROWS:.0e} are allowed"
+        )
+    if step is not None:
+        steps = duration / step
+        if steps > MAX_STEPS:
+            raise ParameterError(
+                f"--duration / step = {steps:.3g} integration steps; at most {MAX_STEPS:.0e} are allowed"
+            )
+        if runs * steps > MAX_TRAJECTORY_STEPS:
+            raise ParameterError(
+                f"--runs × steps = {runs * steps:.3g} trajectory-steps; at most {MAX_TRAJECTORY_STEPS:.0e} "
+                "are allowed"
+            )
+
+
 def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> None:
     """Write a CSV with ``header`` and one row per line of ``rows`` (full float precision)."""
     target = sys.stdout if str(path) == "-" else open(path, "w", newline="", encoding="utf-8")
@@ -267,10 +304,16 @@ def _undamped_rows(result: SimulationResult) -> np.ndarray:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario and write a CSV (and a plot)."""
+    output = check_file("--output", args.output, args.overwrite)
+    plot = check_file("--plot", args.plot, args.overwrite)
+    check_distinct(("--output", output), ("--plot", plot))
+    seed = check_seed("--seed", args.seed)
     params, latitude = compass_from_args(args)
     scenario = scenario_from_args(args)
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
+    max_step = check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s")
+    check_work(duration, interval, max_step if args.method == "rk4" else None)
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
     from .core.damping import Valve
@@ -285,33 +328,36 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         model=args.model,
         fixed_latitude=args.fixed_latitude,
         torque_psd=(0.0, 0.0, psd_z, 0.0),
-        seed=args.seed,
+        seed=seed,
         method=args.method,
-        max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
+        max_step=max_step,
         valve=Valve(args.valve),
     )
     rows = simulation_rows(result)
     from .cli_damping import DAMPED_COLUMNS
 
     header = SIMULATE_COLUMNS + (DAMPED_COLUMNS if params.damping is not None else ())
-    write_csv(args.output, header, rows)
-    if args.plot:
+    write_csv(output or "-", header, rows)
+    if plot is not None:
         from .plots import plot_simulation
 
         plot_simulation(
-            result, args.plot, title=f"{params.name}, φ = {math.degrees(latitude):g}°, {args.scenario}"
+            result, plot, title=f"{params.name}, φ = {math.degrees(latitude):g}°, {args.scenario}"
         )
     return 0
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Variance of x1..x4 under a white-noise M_z, sample over runs against (6.9)."""
+    output = check_file("--output", args.output, args.overwrite)
+    seed = check_seed("--seed", args.seed)
     params, latitude = compass_from_args(args)
     runs = int(check_range("--runs", args.runs, 2, 10_000_000))
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     psd = check_range("--torque-psd", args.torque_psd, 0.0, None, low_open=True, unit=" N^2*m^2*s")
     step = check_range("--step", args.step, 0.0, interval, low_open=True, unit=" s")
+    check_work(duration, interval, step, runs)
     with Progress("montecarlo", sys.stderr) as progress:
         result = monte_carlo(
             params,
@@ -320,7 +366,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             duration,
             interval,
             (0.0, 0.0, psd, 0.0),
-            seed=args.seed,
+            seed=seed,
             step=step,
             progress=progress.update,
         )
@@ -330,8 +376,15 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         theory = random_torque_covariance(latitude, params, psd).variances(result.t)[:4]
     else:
         theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
-    write_csv(args.output, MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
+    write_csv(output or "-", MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
     return 0
+
+
+def add_overwrite_option(parser: argparse.ArgumentParser) -> None:
+    """``--overwrite``: replace existing outputs (refused by default, checked before any work)."""
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace existing outputs (default: refuse them)"
+    )
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
@@ -389,6 +442,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=0.0, help="white-noise M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--plot", default=None, help="write a PNG plot here")
+    add_overwrite_option(p)
     from .cli_damping import add_settle_subcommand, add_valve_option
 
     add_valve_option(p)
@@ -403,6 +457,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, required=True, help="M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
+    add_overwrite_option(p)
     p.set_defaults(func=cmd_montecarlo)
 
     add_settle_subcommand(sub)

@@ -10,15 +10,21 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from .cli_core import _add_compass_options, compass_from_args, write_csv
+from .cli_core import (
+    _add_compass_options,
+    add_overwrite_option,
+    check_work,
+    compass_from_args,
+    write_csv,
+)
 from .core import CompassParameters, MotionInput, ParameterError, iso_settling, switch_on
 from .core.damped_theory import damped_foundation
 from .core.damping import VALVE_MODES, damped_steady_state
 from .core.params import DAMPING_DRIVERS, DAMPING_KINDS, Damping, check_range, make_damping
+from .outputs import check_distinct, check_file
 
 DAMPED_COLUMNS = ("b_ns_rad", "b_ew_rad", "valve_open")
 """Extra ``simulate`` CSV columns with damping (valve_open: 1 open, 0 closed)."""
@@ -149,30 +155,17 @@ def damped_theory(latitude: float, params: CompassParameters, null_reasons: dict
     return out
 
 
-def check_output_path(flag: str, path: str | None, overwrite: bool) -> Path | None:
-    """Fail early (exit 2) unless ``path`` can be written: its folder exists, it is not a folder, and it
-    does not exist yet unless ``overwrite``."""
-    if path is None:
-        return None
-    target = Path(path)
-    if target.is_dir():
-        raise ParameterError(f"{flag} = {path!r} is a directory")
-    if not target.parent.is_dir():
-        raise ParameterError(f"{flag} = {path!r}: the folder {str(target.parent)!r} does not exist")
-    if target.exists() and not overwrite:
-        raise ParameterError(f"{flag} = {path!r} exists (pass --overwrite to replace it)")
-    return target
-
-
 def cmd_settle(args: argparse.Namespace) -> int:
     """Switch-on at rest with a heading error; settling after ISO 22090-1 §3.10–3.11 (DAMPING.md D4)."""
-    plot = check_output_path("--plot", args.plot, args.overwrite)
-    output = check_output_path("--output", args.output, args.overwrite)
+    plot = check_file("--plot", args.plot, args.overwrite)
+    output = check_file("--output", args.output, args.overwrite)
+    check_distinct(("--output", output), ("--plot", plot))
     params, latitude = compass_from_args(args)
     error0 = math.radians(check_range("--initial-error-deg", args.initial_error_deg, -180.0, 180.0))
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     interval = check_range("--output-interval", args.output_interval, 0.0, 1800.0, low_open=True, unit=" s")
     max_step = check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s")
+    check_work(duration, interval, max_step)
     run = switch_on(params, latitude, error0, duration, interval, max_step=max_step)
     heading_error = run.x[0]  # at rest α* = 0: indicated − true heading
     result = iso_settling(run.t, heading_error)
@@ -244,5 +237,5 @@ def add_settle_subcommand(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-step", type=float, default=2.0, help="RK4 step [s]")
     p.add_argument("--plot", default=None, help="PNG: heading error, the 0.7° band and the readings")
     p.add_argument("--output", default=None, help="CSV of the heading error (t_s, heading_error_deg, ...)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing --plot / --output files")
+    add_overwrite_option(p)
     p.set_defaults(func=cmd_settle)

@@ -223,8 +223,7 @@ def test_montecarlo_with_damping_uses_the_d9_covariance(tmp_path):
 def test_a_compass_file_switches_damping_on(tmp_path):
     path = tmp_path / "damped.yaml"
     path.write_text(
-        "gyrocompass_node:\n  ros__parameters:\n    preset: roitenberg1964\n    damping: oil\n"
-        "    damping_k: 0.6\n    damping_tau_s: 700.0\n",
+        "compass:\n  preset: roitenberg1964\n  damping: oil\n  damping_k: 0.6\n  damping_tau_s: 700.0\n",
         encoding="utf-8",
     )
     params = resolve(str(path), math.radians(60))

@@ -300,14 +300,200 @@ def config_dir() -> Path:
         return here.parent / "config"
 
 
-def _node_parameters(document: dict[str, Any]) -> dict[str, Any]:
-    """Accept a plain mapping or the ROS parameter-file layout ``{node: {ros__parameters: {...}}}``."""
+MAX_YAML_BYTES = 64 * 1024
+"""Largest YAML document the loaders read (a compass file is a few hundred bytes)."""
+
+
+def read_yaml(path: str | Path, what: str) -> Any:
+    """A YAML document read safely: size capped at :data:`MAX_YAML_BYTES`, no aliases or anchors (so no
+    billion-laughs expansion), no duplicate keys, no tags beyond YAML's own (``!!python/...`` is
+    refused, never executed). Every failure is a :class:`ParameterError` of one line naming ``what``
+    and the path; an empty document is one too."""
+    try:
+        with open(path, "rb") as stream:
+            data = stream.read(MAX_YAML_BYTES + 1)
+    except OSError as error:
+        raise ParameterError(f"{what} {path}: cannot read ({error.strerror or error})") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise ParameterError(f"{what} {path}: larger than {MAX_YAML_BYTES // 1024} KiB; not reading it")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        reason = f"{error.reason} at byte {error.start}"
+        raise ParameterError(f"{what} {path}: not UTF-8 text ({reason})") from None
+    try:
+        document = _strict_yaml_load(text)
+    except ParameterError as error:
+        raise ParameterError(f"{what} {path}: {error}") from None
+    except Exception as error:  # noqa: BLE001 - yaml.YAMLError and its subclasses; one line whatever the cause
+        raise ParameterError(f"{what} {path}: not valid YAML ({_yaml_problem(error)})") from None
+    if document is None:
+        raise ParameterError(f"{what} {path}: the file is empty")
+    return document
+
+
+def _yaml_problem(error: Exception) -> str:
+    problem = getattr(error, "problem", None) or str(error)
+    mark = getattr(error, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return " ".join(f"{problem}{where}".split())
+
+
+def _strict_yaml_load(text: str) -> Any:
+    import yaml
+
+    class StrictLoader(yaml.SafeLoader):
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            if self.check_event(yaml.AliasEvent):
+                event = self.peek_event()
+                raise ParameterError(
+                    f"YAML alias *{event.anchor} at line {event.start_mark.line + 1}: aliases and anchors "
+                    "are not allowed"
+                )
+            event = self.peek_event()
+            if getattr(event, "anchor", None):
+                raise ParameterError(
+                    f"YAML anchor &{event.anchor} at line {event.start_mark.line + 1}: aliases and anchors "
+                    "are not allowed"
+                )
+            return super().compose_node(parent, index)
+
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: set[Any] = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:  # an unhashable key: let the base class say so
+                    break
+                if duplicate:
+                    raise ParameterError(f"key {key!r} appears twice (line {key_node.start_mark.line + 1})")
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - a SafeLoader subclass
+
+
+COMPASS_KEYS = (
+    "preset",
+    "name",
+    "angular_momentum",
+    "spring_constant",
+    "pendulous_moment",
+    "epsilon_deg",
+    "design_latitude_deg",
+    "earth_radius",
+    "earth_rotation_rate",
+    "gravity",
+    "latitude_limit_deg",
+    "damping",
+    "damping_k",
+    "damping_k_ew",
+    "damping_tau_s",
+    "damping_driver",
+    "tilt_damping_ratio",
+)
+"""The keys of a compass mapping (:func:`from_mapping`)."""
+
+
+def _number_in(name: str, low: float | None, high: float | None, **kw: Any) -> Any:
+    def check(value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError(f"{name} = {value!r} is not a number")
+        return check_range(name, value, low, high, **kw)
+
+    return check
+
+
+def _choice(name: str, choices: tuple[str, ...]) -> Any:
+    def check(value: Any) -> str:
+        if not isinstance(value, str) or value not in choices:
+            raise ParameterError(f"{name} = {value!r} is not one of {', '.join(choices)}")
+        return value
+
+    return check
+
+
+def _text(name: str) -> Any:
+    def check(value: Any) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise ParameterError(f"{name} = {value!r} is not a non-empty string")
+        return value
+
+    return check
+
+
+_COMPASS_CHECKS: dict[str, Any] = {
+    "preset": _choice("preset", ("roitenberg1964", "space")),
+    "name": _text("name"),
+    "angular_momentum": _number_in("angular_momentum", 0.0, None, low_open=True, unit=" N*m*s"),
+    "spring_constant": _number_in("spring_constant", 0.0, None, low_open=True, unit=" N*m"),
+    "pendulous_moment": _number_in("pendulous_moment", 0.0, None, low_open=True, unit=" N*m"),
+    "epsilon_deg": _number_in("epsilon_deg", 0.0, 90.0, low_open=True),
+    "design_latitude_deg": _number_in("design_latitude_deg", -90.0, 90.0, low_open=True, high_open=True),
+    "earth_radius": _number_in("earth_radius", 0.0, None, low_open=True, unit=" m"),
+    "earth_rotation_rate": _number_in("earth_rotation_rate", 0.0, None, unit=" rad/s"),
+    "gravity": _number_in("gravity", 0.0, None, low_open=True, unit=" m/s^2"),
+    "latitude_limit_deg": _number_in("latitude_limit_deg", 0.0, 90.0, low_open=True, high_open=True),
+    "damping": _choice("damping", ("none", "oil", "tilt")),
+    "damping_k": _number_in("damping_k", 0.0, 1.0, high_open=True),
+    "damping_k_ew": _number_in("damping_k_ew", 0.0, 1.0, high_open=True),
+    "damping_tau_s": _number_in("damping_tau_s", 0.0, None, low_open=True, unit=" s"),
+    "damping_driver": _choice("damping_driver", DAMPING_DRIVERS),
+    "tilt_damping_ratio": _number_in("tilt_damping_ratio", 0.0, 1.0, high_open=True),
+}
+_OPTIONAL_NULL = {"epsilon_deg", "damping_k", "damping_k_ew", "damping_tau_s", "tilt_damping_ratio"}
+
+
+def check_compass_mapping(values: Any, where: str = "compass") -> dict[str, Any]:
+    """The compass mapping with every key known and every value of the right type and range."""
+    if not isinstance(values, dict):
+        raise ParameterError(f"{where}: expected a mapping of compass keys, got {type(values).__name__}")
+    checked: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in _COMPASS_CHECKS:
+            import difflib
+
+            near = difflib.get_close_matches(str(key), COMPASS_KEYS, n=1, cutoff=0.6)
+            hint = f" (did you mean {near[0]!r}?)" if near else f"; known keys: {', '.join(COMPASS_KEYS)}"
+            raise ParameterError(f"{where}: unknown key {key!r}{hint}")
+        if value is None and key in _OPTIONAL_NULL:
+            checked[key] = None
+            continue
+        try:
+            checked[key] = _COMPASS_CHECKS[key](value)
+        except ParameterError as error:
+            raise ParameterError(f"{where}: {error}") from None
+    return checked
+
+
+OLD_LAYOUT_HINT = (
+    "compass files now hold a top-level 'compass:' mapping: replace the two lines "
+    "'gyrocompass_node:' / 'ros__parameters:' by one line 'compass:' (see config/space.yaml)"
+)
+
+
+def compass_document(document: Any, where: str) -> dict[str, Any]:
+    """The checked ``compass:`` mapping of a compass file's document (refusing the old layouts)."""
+    if not isinstance(document, dict):
+        raise ParameterError(
+            f"{where}: expected a top-level 'compass:' mapping, got a {type(document).__name__}"
+        )
     for value in document.values():
         if isinstance(value, dict) and "ros__parameters" in value:
-            return dict(value["ros__parameters"])
-    if "/**" in document and isinstance(document["/**"], dict):
-        return dict(document["/**"].get("ros__parameters", {}))
-    return dict(document)
+            raise ParameterError(f"{where}: this is the old node-parameter layout; {OLD_LAYOUT_HINT}")
+    if set(document) != {"compass"}:
+        extra = [k for k in document if k != "compass"]
+        if "compass" not in document:
+            raise ParameterError(
+                f"{where}: no top-level 'compass:' mapping (found {', '.join(map(repr, document))}); "
+                "a compass file is 'compass: {preset: ..., angular_momentum: ...}'"
+            )
+        raise ParameterError(f"{where}: unexpected top-level key {extra[0]!r} (only 'compass:' is allowed)")
+    body = document["compass"]
+    if body is None:
+        raise ParameterError(f"{where}: 'compass:' is empty (give at least 'preset:')")
+    return check_compass_mapping(body, where)
 
 
 def from_mapping(values: dict[str, Any], design_latitude: float = math.radians(60.0)) -> CompassParameters:
@@ -319,7 +505,9 @@ def from_mapping(values: dict[str, Any], design_latitude: float = math.radians(6
     damping (DAMPING.md): ``damping`` (``none`` | ``oil`` | ``tilt``, default ``none``), ``damping_k``
     (k_ns = k_ew), ``damping_k_ew`` (override), ``damping_tau_s`` (default √(R/g)), ``damping_driver``,
     ``tilt_damping_ratio`` (ζ, for ``tilt``: k_t from (D.4) at the design latitude).
+    Unknown keys and values of the wrong type or outside their range raise :class:`ParameterError`.
     """
+    values = check_compass_mapping(values)
     earth = EarthConstants(
         radius=values.get("earth_radius", EarthConstants.radius),
         rotation_rate=values.get("earth_rotation_rate", EarthConstants.rotation_rate),
@@ -401,14 +589,15 @@ def damping_from_mapping(
 
 
 def load_yaml(path: str | Path, design_latitude: float = math.radians(60.0)) -> CompassParameters:
-    """Parameters from a YAML file (plain mapping or ROS parameter-file layout)."""
-    import yaml
-
-    with open(path, encoding="utf-8") as stream:
-        document = yaml.safe_load(stream) or {}
-    if not isinstance(document, dict):
-        raise ParameterError(f"compass file {path} does not hold a mapping")
-    return from_mapping(_node_parameters(document), design_latitude)
+    """Parameters from a compass file: a YAML document ``compass: {preset: ..., ...}`` (keys of
+    :func:`from_mapping`), read by :func:`read_yaml`. The old node-parameter layout
+    (``gyrocompass_node: ros__parameters:``) is refused with a line saying how to convert it."""
+    where = f"compass file {path}"
+    values = compass_document(read_yaml(path, "compass file"), where)
+    try:
+        return from_mapping(values, design_latitude)
+    except ParameterError as error:
+        raise ParameterError(f"{where}: {error}") from None
 
 
 def resolve(
