@@ -428,17 +428,24 @@ class BagReader:
             reader = AnyReader([source])
             reader.open()
         except Exception as error:  # rosbags: AnyReaderError, or KeyError/TypeError etc. on odd metadata
-            if has_metadata:
-                detail = _one_line(error)
-                if "magic" in detail or "runcated" in detail:
-                    detail = f"truncated or damaged .mcap file ({detail})"
-                raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
+            detail = _one_line(error)
             mcap = source if source.is_file() else _single_mcap(source)
-            self._recovered = _recover_mcap(mcap, self.path)
+            try:
+                self._recovered = _recover_mcap(mcap, self.path)
+            except BagCorruptError as recovery_error:
+                if has_metadata and "no complete chunk" not in str(recovery_error):
+                    raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
+                raise
             self.info = self._recovered_info()
+            why = (
+                f"metadata.yaml is present but the bag does not open ({detail})"
+                if has_metadata
+                else "recording was not closed (no MCAP summary)"
+            )
             LOG.warning(
-                "%s: recording was not closed (no MCAP summary); recovered %d messages from complete chunks",
+                "%s: %s; recovered %d messages from complete chunks",
                 self.path,
+                why,
                 self.info.message_count,
             )
             return
@@ -627,6 +634,7 @@ def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
     channels: dict[int, tuple[str, str]] = {}
     per_chunk: list[list[BagMessage]] = []
     current: list[BagMessage] = []
+    size = 0
     try:
         with mcap.open("rb") as stream:
             size = os.fstat(stream.fileno()).st_size
@@ -655,7 +663,8 @@ def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
         per_chunk.append(current)
     if not channels:
         raise BagCorruptError(
-            f"{bag}: truncated MCAP file {mcap.name} with no complete chunk (nothing to recover)"
+            f"{bag}: truncated MCAP file {mcap.name} ({size} bytes) with no complete chunk "
+            "(nothing to recover)"
         )
     return list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))
 

@@ -23,7 +23,8 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         "'ros2 bag record'). Types come from the graph (waits for a publisher) or NAME:pkg/msg/Type. "
         "Stop with Ctrl-C/SIGTERM (every message received is written) or --duration.",
     )
-    rec.add_argument("bag", metavar="BAG", help="bag folder to create (must not exist)")
+    rec.add_argument("bag", metavar="BAG", help="bag folder to create (must not exist unless --overwrite)")
+    rec.add_argument("--overwrite", action="store_true", help="replace an existing bag at BAG")
     rec.add_argument(
         "--topics", nargs="+", default=[], metavar="TOPIC", help="topics: NAME or NAME:pkg/msg/Type"
     )
@@ -78,7 +79,17 @@ def run_record(args: argparse.Namespace) -> int:
         raise ParameterError(f"--duration {args.duration} must be > 0 s")
     if not args.chunk_interval > 0:
         raise ParameterError(f"--chunk-interval {args.chunk_interval} must be > 0 s")
+    from ..outputs import check_bag, remove_bag
+
+    bag = check_bag("BAG", args.bag, args.overwrite)
     recorder = _import_ros("recorder")
+    for spec in args.topics:  # a bad name or type: one line, and no bag created
+        try:
+            recorder.parse_topic_spec(spec)
+        except BagError as error:
+            raise ParameterError(str(error)) from None
+    if args.overwrite:
+        remove_bag(bag)
     tty = _progress_wanted()
     try:
         stats = recorder.record(
@@ -95,11 +106,16 @@ def run_record(args: argparse.Namespace) -> int:
     if tty:
         sys.stderr.write("\r\x1b[K")  # clear the progress line
     stopped = f", stopped by {stats.stopped_by}" if stats.stopped_by else ""
+    silent = stats.silent
+    nothing = f"; nothing on {', '.join(silent)}" if silent else ""
     print(
         f"recorded {stats.message_count} messages on {len(stats.counts)} topics in {stats.elapsed_s:.1f} s "
-        f"to {args.bag}{stopped}"
+        f"to {args.bag}{stopped}{nothing}"
     )
-    return 0
+    for name in silent:
+        why = "no publisher appeared" if name in stats.never_seen else "subscribed, but no message came"
+        print(f"gyrocompass-sim record: warning: {name}: {why}", file=sys.stderr)
+    return 0 if stats.message_count else 1  # an empty recording is a failure (the bag is kept)
 
 
 def run_play(args: argparse.Namespace) -> int:

@@ -99,9 +99,23 @@ TOLERANCES: dict[str, tuple[float, str]] = {
     "variance_sigmas": (
         3.0,
         "the sample variance of N normal draws has a relative standard deviation sqrt(2/(N−1)); a ratio "
-        "to (6.9) within 3 of them passes",
+        "to (6.9) within 3 of them passes; the check needs N ≥ 20 bags, for with fewer the tolerance is ≥ 1 "
+        "and a set without any random torque (ratio 0) would pass",
     ),
 }
+NOT_ENOUGH_BAGS = "not enough bags"
+"""Name of the failing check of a random-torque set too small for the variance check to be able to fail."""
+
+
+def min_bags_for_variance_check(sigmas: float | None = None) -> int:
+    """Fewest bags N for which the variance check can fail on a set without random torque.
+
+    The check passes when |ratio − 1| ≤ sigmas·sqrt(2/(N−1)); with no torque the ratio is 0, so it can
+    fail only if sigmas·sqrt(2/(N−1)) < 1, i.e. N − 1 > 2·sigmas²: N = floor(2·sigmas²) + 2
+    (20 at the 3 sigmas used).
+    """
+    k = TOLERANCES["variance_sigmas"][0] if sigmas is None else sigmas
+    return math.floor(2.0 * k * k) + 2
 
 
 @dataclass
@@ -133,17 +147,22 @@ class Recording:
 def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VEL) -> Recording:
     """Read the compass topics of a bag; raises :class:`BagError` when one is missing or mistyped."""
     info = bag_info(path)
-    expected = {
-        fully_qualified(fix_topic): MESSAGE_TYPES[TOPIC_FIX],
-        fully_qualified(vel_topic): MESSAGE_TYPES[TOPIC_VEL],
-        fully_qualified(TOPIC_DEVIATION): MESSAGE_TYPES[TOPIC_DEVIATION],
-        fully_qualified(TOPIC_DIAGNOSTICS): MESSAGE_TYPES[TOPIC_DIAGNOSTICS],
-        fully_qualified(TOPIC_HEADING): MESSAGE_TYPES[TOPIC_HEADING],
-    }
-    for topic, msgtype in expected.items():
+    roles = [
+        ("--fix-topic", fix_topic, MESSAGE_TYPES[TOPIC_FIX]),
+        ("--vel-topic", vel_topic, MESSAGE_TYPES[TOPIC_VEL]),
+        ("the deviation topic", TOPIC_DEVIATION, MESSAGE_TYPES[TOPIC_DEVIATION]),
+        ("the diagnostics topic", TOPIC_DIAGNOSTICS, MESSAGE_TYPES[TOPIC_DIAGNOSTICS]),
+        ("the heading topic", TOPIC_HEADING, MESSAGE_TYPES[TOPIC_HEADING]),
+    ]
+    expected: dict[str, str] = {}
+    for role, topic, msgtype in roles:
+        name = fully_qualified(topic)
         actual = info.topic(topic).msgtype
         if actual != msgtype:
-            raise BagError(f"{path}: topic {topic} has type {actual}, expected {msgtype}")
+            raise BagError(f"{path}: {role} {topic} has type {actual}, expected {msgtype}")
+        if name in expected:
+            raise BagError(f"{path}: {role} {topic} is also used for another input; give distinct topics")
+        expected[name] = msgtype
     fix, vel, dev, diag_rows, flagged = [], [], [], [], set()
     meta: dict[str, str] = {}
     for message in read_bag(path, topics=list(expected)):
@@ -228,12 +247,20 @@ class Report:
         """True when no check exceeded its tolerance."""
         return all(c.passed is not False for c in self.checks)
 
+    @property
+    def verdict(self) -> str:
+        """``PASSED``, ``FAILED``, or ``NOT ENOUGH BAGS`` (a random-torque set too small to decide)."""
+        if any(c.name.startswith(NOT_ENOUGH_BAGS) for c in self.checks):
+            return NOT_ENOUGH_BAGS.upper()
+        return "PASSED" if self.passed else "FAILED"
+
     def summary(self) -> dict[str, Any]:
         """The JSON summary (``summary.json``)."""
         return {
             "bags": self.bags,
             "kind": self.kind,
             "passed": self.passed,
+            "verdict": self.verdict,
             "checks": [asdict(c) for c in self.checks],
             "tolerances": {k: {"value": v, "reason": r} for k, (v, r) in TOLERANCES.items()},
         }
@@ -423,6 +450,21 @@ def check_variance(
     theory = ff.variance(grid - started, torque_psd_z, params)
     sigma = math.sqrt(2.0 / (n - 1))
     tol = TOLERANCES["variance_sigmas"][0] * sigma
+    needed = min_bags_for_variance_check()
+    decidable = n >= needed
+    if not decidable:
+        report.checks.append(
+            Check(
+                f"{NOT_ENOUGH_BAGS}: {n} given, at least {needed} needed",
+                n,
+                needed,
+                False,
+                "bags",
+                f"with {n} bags the tolerance 3·sqrt(2/(N−1)) = {tol:.3g} ≥ 1, so a set without random "
+                "torque (variance ratio 0) would pass: the check cannot fail; the ratios below are "
+                "information only",
+            )
+        )
     for j in range(4):
         ratio = variance[j] / theory[j]
         worst = float(np.max(np.abs(ratio - 1)))
@@ -431,7 +473,7 @@ def check_variance(
                 f"variance of x{j + 1} over {n} bags / (6.9)",
                 worst,
                 tol,
-                worst <= tol,
+                (worst <= tol) if decidable else None,
                 "|ratio − 1|",
                 "ratios " + ", ".join(f"{v:.2f}" for v in ratio),
             )
@@ -482,7 +524,7 @@ def compare(
 def write_report(report: Report, directory: str | Path) -> Path:
     """Write ``report.md``, ``summary.json`` and PNG plots into ``directory``; returns the Markdown path."""
     out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(exist_ok=True)
     (out / "summary.json").write_text(json.dumps(report.summary(), indent=2) + "\n", encoding="utf-8")
     plots = _plots(report, out)
     lines = [
@@ -490,7 +532,7 @@ def write_report(report: Report, directory: str | Path) -> Path:
         "",
         "Bags: " + ", ".join(f"`{b}`" for b in report.bags),
         "",
-        f"**{'PASSED' if report.passed else 'FAILED'}**",
+        f"**{report.verdict}**",
         "",
         "| check | value | tolerance | result | note |",
         "|---|---|---|---|---|",

@@ -47,10 +47,19 @@ QUEUE_DEPTH = 1000
 
 def parse_topic_spec(spec: str) -> tuple[str, str | None]:
     """'NAME' or 'NAME:pkg/msg/Type' -> (fully qualified name, type or None); raises BagError if malformed."""
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
     name, sep, msgtype = spec.partition(":")
     if not name or (sep and not msgtype):
         raise BagError(f"malformed topic {spec!r} (expected NAME or NAME:pkg/msg/Type)")
-    return fully_qualified(name.strip()), normalize_msgtype(msgtype) if msgtype else None
+    full = fully_qualified(name.strip())
+    try:
+        validate_full_topic_name(full)
+    except InvalidTopicNameException as error:
+        reason = str(error).splitlines()[0].split(": ", 1)[-1].rstrip(":")
+        raise BagError(f"invalid topic name {name!r} in {spec!r}: {reason}") from None
+    return full, normalize_msgtype(msgtype) if msgtype else None
 
 
 @dataclass
@@ -60,6 +69,13 @@ class RecordStats:
     counts: dict[str, int] = field(default_factory=dict)
     elapsed_s: float = 0.0
     stopped_by: str = ""  # 'SIGINT', 'SIGTERM', 'duration', 'count' or ''
+    never_seen: list[str] = field(default_factory=list)
+    """Topics asked for whose type never became known (no publisher appeared): not in the bag."""
+
+    @property
+    def silent(self) -> list[str]:
+        """Topics asked for that got no message: never seen, or subscribed without a message."""
+        return sorted({*self.never_seen, *(name for name, n in self.counts.items() if n == 0)})
 
     @property
     def message_count(self) -> int:
@@ -257,6 +273,7 @@ def record(
             node.write_held(node.get_clock().now().nanoseconds)  # at 0 if /clock never came
             stats.elapsed_s = time.monotonic() - start
             stats.stopped_by = stop.reason
+            stats.never_seen = sorted(node.pending)
             executor.remove_node(node)
             node.destroy_node()
             executor.shutdown(timeout_sec=1.0)

@@ -65,6 +65,8 @@ def replay(
     """
     info = bag_info(bag)
     source_topic = vel_topic if config.velocity_source == INPUT_VEL else odom_topic
+    if fully_qualified(fix_topic) == fully_qualified(source_topic):
+        raise BagError(f"{bag}: the fix and the velocity input are both {fully_qualified(fix_topic)}")
     wanted = {fully_qualified(fix_topic): INPUT_FIX, fully_qualified(source_topic): config.velocity_source}
     for topic, kind in wanted.items():
         topic_info = info.topic(topic)
