@@ -161,8 +161,8 @@ def cmd_theory(args: argparse.Namespace) -> int:
         "omega1_approx_rad_s": omega1_approx,
         "omega2_approx_rad_s": omega2_approx,
         "omega_approx_equation": approximation if omega1_approx is not None else None,
-        "period1_min": ff.period1 / 60.0,
-        "period2_min": ff.period2 / 60.0,
+        "period1_min": _period_min(ff.omega1, "period1_min", null_reasons),
+        "period2_min": _period_min(ff.omega2, "period2_min", null_reasons),
         "schuler_period_min": 2 * math.pi / nu / 60.0,
         "angular_momentum_Nms": params.angular_momentum,
         "spring_constant_Nm": params.spring_constant,
@@ -222,6 +222,31 @@ def _check_speed_has_equilibrium(
     for t in np.linspace(0.0, duration, 50):
         v = scenario.velocity(float(t))
         equilibrium(MotionInput(latitude, v.v_east, v.v_north), params)
+
+
+def _period_min(omega: float, key: str, null_reasons: dict[str, str]) -> float | None:
+    """2π/ω in minutes, or None (with its reason) when ω is 0 at double precision."""
+    if omega > 0 and math.isfinite(omega):
+        return 2 * math.pi / omega / 60.0
+    null_reasons[key] = f"the mode's frequency is {omega!r} rad/s at double precision (no period)"
+    return None
+
+
+def check_step_resolves_modes(flag: str, step: float, params: CompassParameters, latitude: float) -> None:
+    """Refuse an RK4 step that cannot follow the compass's fastest mode or its oil (it would diverge):
+    step·ω2 ≤ 1 with ω2 of (5.14), and step ≤ τ of the oil vessel (D.2)."""
+    omega2 = fixed_foundation(latitude, params).omega2
+    if math.isfinite(omega2) and step * omega2 > 1.0:
+        raise ParameterError(
+            f"{flag} = {step:g} s does not resolve the compass's fastest mode (ω2 = {omega2:.4g} rad/s, "
+            f"period {2 * math.pi / omega2:.4g} s): RK4 needs step·ω2 ≤ 1, i.e. {flag} ≤ {1 / omega2:.4g} s"
+        )
+    damping = params.damping
+    if damping is not None and damping.kind == "oil" and step > damping.tau:
+        raise ParameterError(
+            f"{flag} = {step:g} s is longer than the oil time constant τ = {damping.tau:g} s "
+            f"(--damping-tau); RK4 needs {flag} ≤ τ"
+        )
 
 
 MAX_ROWS = 10_000_000
@@ -314,6 +339,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
     max_step = check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s")
     check_work(duration, interval, max_step if args.method == "rk4" else None)
+    if args.method == "rk4":
+        check_step_resolves_modes("--max-step", max_step, params, latitude)
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
     psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
     from .core.damping import Valve
@@ -358,6 +385,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     psd = check_range("--torque-psd", args.torque_psd, 0.0, None, low_open=True, unit=" N^2*m^2*s")
     step = check_range("--step", args.step, 0.0, interval, low_open=True, unit=" s")
     check_work(duration, interval, step, runs)
+    check_step_resolves_modes("--step", step, params, latitude)
     with Progress("montecarlo", sys.stderr) as progress:
         result = monte_carlo(
             params,

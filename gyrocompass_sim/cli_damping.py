@@ -16,6 +16,7 @@ import numpy as np
 from .cli_core import (
     _add_compass_options,
     add_overwrite_option,
+    check_step_resolves_modes,
     check_work,
     compass_from_args,
     write_csv,
@@ -166,6 +167,7 @@ def cmd_settle(args: argparse.Namespace) -> int:
     interval = check_range("--output-interval", args.output_interval, 0.0, 1800.0, low_open=True, unit=" s")
     max_step = check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s")
     check_work(duration, interval, max_step)
+    check_step_resolves_modes("--max-step", max_step, params, latitude)
     run = switch_on(params, latitude, error0, duration, interval, max_step=max_step)
     heading_error = run.x[0]  # at rest α* = 0: indicated − true heading
     result = iso_settling(run.t, heading_error)

@@ -122,11 +122,12 @@ def test_replay_refuses_to_overwrite_and_reports_wrong_types(short_inputs, tmp_p
 
 
 def test_truncated_bag_gives_one_line_error(tmp_path):
+    """Truncated before its first complete chunk (a longer one is recovered: test_bag_reliability.py)."""
     bag = tmp_path / "truncated"
     shutil.copytree(BAGS / "circulation_60", bag)
     mcap = next(bag.glob("*.mcap"))
     data = mcap.read_bytes()
-    mcap.write_bytes(data[: len(data) // 3])
+    mcap.write_bytes(data[:4096])
     result = cli("compare", str(bag), "--report", str(tmp_path / "r"))
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if "[WARN]" not in line]

@@ -304,7 +304,7 @@ def test_theory_any_number_in_any_flag(flag, value, damping):
 SIMULATE_FLAGS = (
     "--latitude-deg", "--speed", "--turn-rate", "--initial-course-deg", "--final-speed", "--acceleration",
     "--final-course-deg", "--change-time", "--duration", "--output-interval", "--max-step", "--torque-psd",
-    "--epsilon-deg", "--design-latitude-deg",
+    "--epsilon-deg", "--design-latitude-deg", "--angular-momentum", "--spring-constant", "--pendulous-moment",
 )  # fmt: skip
 
 
@@ -356,3 +356,37 @@ def test_settle_any_number_in_any_flag(flag, value):
         argv += [key, text]
     code, out, err = run_main(*argv)
     check_outcome(code, out, err)
+
+
+MONTECARLO_FLAGS = ("--latitude-deg", "--duration", "--output-interval", "--step", "--torque-psd", "--runs")
+
+
+@PROPERTY
+@given(flag=st.sampled_from(MONTECARLO_FLAGS), value=NUMBERS)
+def test_montecarlo_any_number_in_any_flag(flag, value):
+    args = {
+        "--latitude-deg": "60",
+        "--duration": "600",
+        "--output-interval": "60",
+        "--step": "10",
+        "--torque-psd": "1e-6",
+        "--runs": "20",
+    }
+    if flag == "--runs":
+        if not math.isfinite(value) or abs(value) > 1e4:
+            value = math.copysign(1e12, value) if not math.isnan(value) else -5.0
+        args[flag] = str(int(value))  # argparse takes integers only
+    else:
+        args[flag] = repr(value)
+    if flag == "--step" and math.isfinite(value) and 0 < value < 0.1:
+        args[flag] = "0.1"
+    if flag == "--duration" and math.isfinite(value) and value > 1e5:
+        args["--output-interval"] = "1e9"
+        args["--step"] = "60"
+    argv = ["montecarlo"]
+    for key, text in args.items():
+        argv += [key, text]
+    code, out, err = run_main(*argv)
+    check_outcome(code, out, err)
+    if code == 0:
+        finite_csv(out)
