@@ -26,7 +26,7 @@ from .core import (
     simulate,
 )
 from .core.motion import Scenario
-from .core.params import ParameterError, check_range
+from .core.params import MOMENT_RANGE, ParameterError, check_range
 from .core.scenarios import ScenarioSpec
 from .outputs import check_distinct, check_file
 from .progress import Progress
@@ -101,8 +101,8 @@ def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, floa
         ("--pendulous-moment", "pendulous_moment"),
     ):
         value = getattr(args, field)
-        if value is not None:
-            overrides[field] = check_range(flag, value, 0.0, None, low_open=True)
+        if value is not None:  # 1e-6..1e6: a millionth to a million times the paper's compass and beyond
+            overrides[field] = check_range(flag, value, MOMENT_RANGE[0], MOMENT_RANGE[1])
     if overrides:
         from dataclasses import replace
 
@@ -342,7 +342,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.method == "rk4":
         check_step_resolves_modes("--max-step", max_step, params, latitude)
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
-    psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
+    psd_z = check_range("--torque-psd", args.torque_psd, 0.0, 1.0, unit=" N^2*m^2*s")
     from .core.damping import Valve
 
     result = simulate(
@@ -382,7 +382,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     runs = int(check_range("--runs", args.runs, 2, 10_000_000))
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
-    psd = check_range("--torque-psd", args.torque_psd, 0.0, None, low_open=True, unit=" N^2*m^2*s")
+    psd = check_range("--torque-psd", args.torque_psd, 0.0, 1.0, low_open=True, unit=" N^2*m^2*s")
     step = check_range("--step", args.step, 0.0, interval, low_open=True, unit=" s")
     check_work(duration, interval, step, runs)
     check_step_resolves_modes("--step", step, params, latitude)

@@ -24,7 +24,14 @@ from .cli_core import (
 from .core import CompassParameters, MotionInput, ParameterError, iso_settling, switch_on
 from .core.damped_theory import damped_foundation
 from .core.damping import VALVE_MODES, damped_steady_state
-from .core.params import DAMPING_DRIVERS, DAMPING_KINDS, Damping, check_range, make_damping
+from .core.params import (
+    DAMPING_DRIVERS,
+    DAMPING_KINDS,
+    MAX_DAMPING_TAU_S,
+    Damping,
+    check_range,
+    make_damping,
+)
 from .outputs import check_distinct, check_file
 
 DAMPED_COLUMNS = ("b_ns_rad", "b_ew_rad", "valve_open")
@@ -91,7 +98,7 @@ def damping_from_args(
         if value is not None:
             check_range(flag, value, low, high, high_open=True)
     if args.damping_tau is not None:
-        check_range("--damping-tau", args.damping_tau, 0.0, None, low_open=True, unit=" s")
+        check_range("--damping-tau", args.damping_tau, 0.0, MAX_DAMPING_TAU_S, low_open=True, unit=" s")
     same = base is not None and base.kind == kind
     k = args.damping_k if args.damping_k is not None else (base.k_ns if same and kind == "oil" else None)
     k_ew = args.damping_k_ew

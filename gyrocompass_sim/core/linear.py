@@ -243,7 +243,14 @@ def fixed_foundation(latitude: float, params: CompassParameters) -> FixedFoundat
     b = nu**2 + mu2 + 2 * omega**2
     c = (nu**2 - omega**2) * (mu2 - omega**2)
     disc = math.sqrt(b * b - 4 * c)
-    roots = sorted((math.sqrt((b - disc) / 2), math.sqrt((b + disc) / 2)))
+    large = (b + disc) / 2
+    small = c / large  # = (b − disc)/2 without the cancellation when μ² ≫ ν² (Vieta)
+    if not (small >= 0 and math.isfinite(large)):
+        raise ParameterError(
+            f"the fixed-foundation modes (5.14) are not oscillatory for this compass at "
+            f"{math.degrees(latitude):g}° (λ² roots {-small:.3g}, {-large:.3g} rad²/s²)"
+        )
+    roots = sorted((math.sqrt(small), math.sqrt(large)))
     scale = (u_cos, 1.0, 1.0, xi2 / xi1 * u_cos)  # (5.6)
     return FixedFoundation(
         latitude, nu, math.sqrt(mu2), omega, delta_star, xi1, xi2, roots[0], roots[1], scale

@@ -423,22 +423,28 @@ def _text(name: str) -> Any:
     return check
 
 
+MOMENT_RANGE = (1e-6, 1e6)
+"""Allowed 2B [N·m·s], κ and lP [N·m] of compass files and command-line overrides (the paper's compass:
+21.5, 0.0137, 0.663); beyond it the theory over- or underflows."""
+MAX_DAMPING_TAU_S = 1e7
+"""Longest oil time constant τ of compass files and ``--damping-tau`` [s] (the default is 806 s)."""
+
 _COMPASS_CHECKS: dict[str, Any] = {
     "preset": _choice("preset", ("roitenberg1964", "space")),
     "name": _text("name"),
-    "angular_momentum": _number_in("angular_momentum", 0.0, None, low_open=True, unit=" N*m*s"),
-    "spring_constant": _number_in("spring_constant", 0.0, None, low_open=True, unit=" N*m"),
-    "pendulous_moment": _number_in("pendulous_moment", 0.0, None, low_open=True, unit=" N*m"),
+    "angular_momentum": _number_in("angular_momentum", *MOMENT_RANGE, unit=" N*m*s"),
+    "spring_constant": _number_in("spring_constant", *MOMENT_RANGE, unit=" N*m"),
+    "pendulous_moment": _number_in("pendulous_moment", *MOMENT_RANGE, unit=" N*m"),
     "epsilon_deg": _number_in("epsilon_deg", 0.0, 90.0, low_open=True),
     "design_latitude_deg": _number_in("design_latitude_deg", -90.0, 90.0, low_open=True, high_open=True),
-    "earth_radius": _number_in("earth_radius", 0.0, None, low_open=True, unit=" m"),
-    "earth_rotation_rate": _number_in("earth_rotation_rate", 0.0, None, unit=" rad/s"),
-    "gravity": _number_in("gravity", 0.0, None, low_open=True, unit=" m/s^2"),
+    "earth_radius": _number_in("earth_radius", 1e3, 1e9, unit=" m"),
+    "earth_rotation_rate": _number_in("earth_rotation_rate", 0.0, 1e-2, unit=" rad/s"),
+    "gravity": _number_in("gravity", 1e-3, 1e3, unit=" m/s^2"),
     "latitude_limit_deg": _number_in("latitude_limit_deg", 0.0, 90.0, low_open=True, high_open=True),
     "damping": _choice("damping", ("none", "oil", "tilt")),
     "damping_k": _number_in("damping_k", 0.0, 1.0, high_open=True),
     "damping_k_ew": _number_in("damping_k_ew", 0.0, 1.0, high_open=True),
-    "damping_tau_s": _number_in("damping_tau_s", 0.0, None, low_open=True, unit=" s"),
+    "damping_tau_s": _number_in("damping_tau_s", 0.0, MAX_DAMPING_TAU_S, low_open=True, unit=" s"),
     "damping_driver": _choice("damping_driver", DAMPING_DRIVERS),
     "tilt_damping_ratio": _number_in("tilt_damping_ratio", 0.0, 1.0, high_open=True),
 }
