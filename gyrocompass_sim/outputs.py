@@ -52,7 +52,7 @@ def check_file(flag: str, path: str | os.PathLike[str] | None, overwrite: bool) 
         raise OutputError(f"{flag} {text}: is a folder, expected a file")
     _probe_folder(flag, text, target.parent)
     if os.path.lexists(target) and not overwrite:
-        raise OutputError(f"{flag} {text}: exists (pass --overwrite to replace it)")
+        raise OutputError(f"{flag} {text}: exists already (pass --overwrite to replace it)")
     return target
 
 
@@ -66,7 +66,7 @@ def check_folder(flag: str, path: str | os.PathLike[str], overwrite: bool) -> Pa
         raise OutputError(f"{flag} {text}: is a file, expected a folder")
     if target.is_dir():
         if not overwrite:
-            raise OutputError(f"{flag} {text}: exists (pass --overwrite to write into it)")
+            raise OutputError(f"{flag} {text}: exists already (pass --overwrite to write into it)")
         _probe_folder(flag, text, target)
         return target
     _probe_folder(flag, text, target.parent)
@@ -88,7 +88,7 @@ def check_bag(flag: str, path: str | os.PathLike[str], overwrite: bool) -> Path:
     target = Path(text)
     if os.path.lexists(target):
         if not overwrite:
-            raise OutputError(f"{flag} {text}: exists (pass --overwrite to replace the bag)")
+            raise OutputError(f"{flag} {text}: exists already (pass --overwrite to replace the bag)")
         if target.is_symlink() or not target.is_dir() or not _is_bag_folder(target.iterdir()):
             raise OutputError(
                 f"{flag} {text}: exists and is not a bag folder (only metadata.yaml and .mcap files); "

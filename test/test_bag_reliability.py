@@ -82,7 +82,7 @@ def test_compare_report_at_a_file_or_in_an_unwritable_folder(tmp_path):
 def test_compare_fix_topic_of_the_wrong_type(tmp_path):
     code, _, err = run_main("compare", str(BAG), "--report", str(tmp_path / "r"), "--fix-topic", "vel")
     one_line_error(
-        code, err, "--fix-topic", "/vel", "geometry_msgs/msg/TwistStamped", "sensor_msgs/msg/NavSatFix"
+        code, err, "--fix-topic vel", "geometry_msgs/msg/TwistStamped", "sensor_msgs/msg/NavSatFix"
     )
 
 

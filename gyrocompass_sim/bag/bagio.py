@@ -430,6 +430,8 @@ class BagReader:
         except Exception as error:  # rosbags: AnyReaderError, or KeyError/TypeError etc. on odd metadata
             detail = _one_line(error)
             mcap = source if source.is_file() else _single_mcap(source)
+            if has_metadata and _ends_with_magic(mcap):  # complete file, yet refused: not a truncation
+                raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
             try:
                 self._recovered = _recover_mcap(mcap, self.path)
             except BagCorruptError as recovery_error:
@@ -581,6 +583,19 @@ def _has_mcap_magic(path: Path) -> bool:
         return False
 
 
+def _ends_with_magic(path: Path) -> bool:
+    """True if the file ends with the MCAP magic (written last: the file is complete)."""
+    try:
+        with path.open("rb") as stream:
+            size = os.fstat(stream.fileno()).st_size
+            if size < 2 * len(_MCAP_MAGIC):
+                return False
+            stream.seek(size - len(_MCAP_MAGIC))
+            return stream.read() == _MCAP_MAGIC
+    except OSError:
+        return False
+
+
 def _single_mcap(folder: Path) -> Path:
     """The one .mcap file of a folder without metadata.yaml; raises BagError otherwise."""
     files = sorted(folder.glob("*.mcap"))
@@ -663,7 +678,7 @@ def _recover_mcap(mcap: Path, bag: Path) -> list[BagMessage]:
         per_chunk.append(current)
     if not channels:
         raise BagCorruptError(
-            f"{bag}: truncated MCAP file {mcap.name} ({size} bytes) with no complete chunk "
+            f"{bag}: corrupt bag: truncated MCAP file {mcap.name} ({size} bytes) with no complete chunk "
             "(nothing to recover)"
         )
     return list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))
