@@ -232,9 +232,10 @@ def fixed_foundation(latitude: float, params: CompassParameters) -> FixedFoundat
     xi1 = params.angular_momentum * math.cos(params.epsilon - delta_star)
     xi2 = params.angular_momentum * math.sin(params.epsilon - delta_star)
     lm = params.pendulous_mass_offset
-    if not abs(xi2) > 1e-300:
+    if not xi2 * xi2 > 1e-300:
         raise ParameterError(
-            f"epsilon = {math.degrees(params.epsilon):g}° leaves Ξ2 = 2B sin(ε − δ*) = {xi2:g}: (5.7) divides by it"
+            f"epsilon = {math.degrees(params.epsilon):g}° leaves Ξ2 = 2B sin(ε − δ*) = {xi2:g}: "
+            "(5.7) divides by its square"
         )
     mu2 = (  # (5.7)
         params.pendulous_moment
