@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("rclpy")
 
@@ -263,3 +265,44 @@ def test_bag_truncated_to_8_bytes_is_one_clear_line(tmp_path, keep_metadata):
     code, _, err = run_main("compare", str(bag), "--report", str(tmp_path / "r"))
     line = one_line_error(code, err, str(bag), "8 bytes", "nothing to recover")
     assert "ord()" not in line
+
+
+# ------------------------------------------------------------------------------ property-based: generate
+
+GENERATE_FLAGS = (
+    "--latitude-deg", "--speed", "--initial-course-deg", "--turn-rate", "--duration", "--input-rate-hz",
+    "--diagnostics-period-s", "--rate-hz", "--design-latitude-deg", "--start-heading-error-deg",
+    "--accel-window-s", "--torque-psd",
+)  # fmt: skip
+SPECIAL = st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -1.0, 1e308, -1e308, 5e-324, 85.0, 90.0])
+
+
+@settings(
+    max_examples=int(os.environ.get("GYROCOMPASS_HYPOTHESIS_EXAMPLES", "30")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(flag=st.sampled_from(GENERATE_FLAGS), value=st.one_of(SPECIAL, st.floats(-100, 100)))
+def test_generate_any_number_in_any_flag(flag, value):
+    """exit 0 with a bag that has headings, or exit 2 with one line and no bag; never a traceback."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as work:
+        out = Path(work) / "g"
+        args = {"--duration": "10", "--scenario": "steady"}
+        if flag == "--duration" and math.isfinite(value) and value > 60:
+            value = 60.0  # legitimately long, not bad input
+        if flag == "--input-rate-hz" and math.isfinite(value) and value > 50:
+            value = 50.0
+        args[flag] = repr(value)
+        argv = ["generate", "--output", str(out)]
+        for key, text in args.items():
+            argv += [key, text]
+        code, out_text, err = run_main(*argv)
+        assert "Traceback" not in err
+        if code == 0:
+            assert bag_info(out).topic("heading").message_count > 0
+        else:
+            lines = [line for line in err.strip().splitlines() if "[WARN]" not in line]
+            assert code == 2 and len(lines) == 1, err
+            assert not out.exists()
