@@ -139,9 +139,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     duration = check_range("--duration", args.duration, 0.0, 1e7, low_open=True, unit=" s")
     rate = check_range("--input-rate-hz", args.input_rate_hz, 0.0, 1000.0, low_open=True, unit=" Hz")
     check_range("--duration × --input-rate-hz", duration * rate, 0.0, 1e8, unit=" input samples")
-    diagnostics_period = check_range(
-        "--diagnostics-period-s", args.diagnostics_period_s, 0.0, None, unit=" s"
-    )
+    diagnostics_period = check_range("--diagnostics-period-s", args.diagnostics_period_s, 0.0, 1e7, unit=" s")
     if args.overwrite:
         remove_bag(output)
     try:
