@@ -28,6 +28,7 @@ from .core.params import (
     DAMPING_DRIVERS,
     DAMPING_KINDS,
     MAX_DAMPING_TAU_S,
+    MIN_DAMPING_TAU_S,
     Damping,
     check_range,
     make_damping,
@@ -98,7 +99,7 @@ def damping_from_args(
         if value is not None:
             check_range(flag, value, low, high, high_open=True)
     if args.damping_tau is not None:
-        check_range("--damping-tau", args.damping_tau, 0.0, MAX_DAMPING_TAU_S, low_open=True, unit=" s")
+        check_range("--damping-tau", args.damping_tau, MIN_DAMPING_TAU_S, MAX_DAMPING_TAU_S, unit=" s")
     same = base is not None and base.kind == kind
     k = args.damping_k if args.damping_k is not None else (base.k_ns if same and kind == "oil" else None)
     k_ew = args.damping_k_ew

@@ -426,6 +426,8 @@ def _text(name: str) -> Any:
 MOMENT_RANGE = (1e-6, 1e6)
 """Allowed 2B [N·m·s], κ and lP [N·m] of compass files and command-line overrides (the paper's compass:
 21.5, 0.0137, 0.663); beyond it the theory over- or underflows."""
+MIN_DAMPING_TAU_S = 1e-3
+"""Shortest oil time constant τ of compass files and ``--damping-tau`` [s]."""
 MAX_DAMPING_TAU_S = 1e7
 """Longest oil time constant τ of compass files and ``--damping-tau`` [s] (the default is 806 s)."""
 
@@ -444,7 +446,7 @@ _COMPASS_CHECKS: dict[str, Any] = {
     "damping": _choice("damping", ("none", "oil", "tilt")),
     "damping_k": _number_in("damping_k", 0.0, 1.0, high_open=True),
     "damping_k_ew": _number_in("damping_k_ew", 0.0, 1.0, high_open=True),
-    "damping_tau_s": _number_in("damping_tau_s", 0.0, MAX_DAMPING_TAU_S, low_open=True, unit=" s"),
+    "damping_tau_s": _number_in("damping_tau_s", MIN_DAMPING_TAU_S, MAX_DAMPING_TAU_S, unit=" s"),
     "damping_driver": _choice("damping_driver", DAMPING_DRIVERS),
     "tilt_damping_ratio": _number_in("tilt_damping_ratio", 0.0, 1.0, high_open=True),
 }
