@@ -27,8 +27,9 @@ from .core import (
     simulate,
 )
 from .core.motion import Scenario
-from .core.params import check_range
+from .core.params import MOMENT_RANGE, ParameterError, check_range
 from .core.scenarios import ScenarioSpec
+from .outputs import check_distinct, check_file
 from .progress import Progress
 
 SIMULATE_COLUMNS = (
@@ -101,8 +102,8 @@ def compass_from_args(args: argparse.Namespace) -> tuple[CompassParameters, floa
         ("--pendulous-moment", "pendulous_moment"),
     ):
         value = getattr(args, field)
-        if value is not None:
-            overrides[field] = check_range(flag, value, 0.0, None, low_open=True)
+        if value is not None:  # 1e-6..1e6: a millionth to a million times the paper's compass and beyond
+            overrides[field] = check_range(flag, value, MOMENT_RANGE[0], MOMENT_RANGE[1])
     if overrides:
         from dataclasses import replace
 
@@ -161,8 +162,8 @@ def cmd_theory(args: argparse.Namespace) -> int:
         "omega1_approx_rad_s": omega1_approx,
         "omega2_approx_rad_s": omega2_approx,
         "omega_approx_equation": approximation if omega1_approx is not None else None,
-        "period1_min": ff.period1 / 60.0,
-        "period2_min": ff.period2 / 60.0,
+        "period1_min": _period_min(ff.omega1, "period1_min", null_reasons),
+        "period2_min": _period_min(ff.omega2, "period2_min", null_reasons),
         "schuler_period_min": 2 * math.pi / nu / 60.0,
         "angular_momentum_Nms": params.angular_momentum,
         "spring_constant_Nm": params.spring_constant,
@@ -224,6 +225,67 @@ def _check_speed_has_equilibrium(
         equilibrium(MotionInput(latitude, v.v_east, v.v_north), params)
 
 
+def _period_min(omega: float, key: str, null_reasons: dict[str, str]) -> float | None:
+    """2π/ω in minutes, or None (with its reason) when ω is 0 at double precision."""
+    if omega > 0 and math.isfinite(omega):
+        return 2 * math.pi / omega / 60.0
+    null_reasons[key] = f"the mode's frequency is {omega!r} rad/s at double precision (no period)"
+    return None
+
+
+def check_step_resolves_modes(flag: str, step: float, params: CompassParameters, latitude: float) -> None:
+    """Refuse an RK4 step that cannot follow the compass's fastest mode or its oil (it would diverge):
+    step·ω2 ≤ 1 with ω2 of (5.14), and step ≤ τ of the oil vessel (D.2)."""
+    omega2 = fixed_foundation(latitude, params).omega2
+    if math.isfinite(omega2) and step * omega2 > 1.0:
+        raise ParameterError(
+            f"{flag} = {step:g} s does not resolve the compass's fastest mode (ω2 = {omega2:.4g} rad/s, "
+            f"period {2 * math.pi / omega2:.4g} s): RK4 needs step·ω2 ≤ 1, i.e. {flag} ≤ {1 / omega2:.4g} s"
+        )
+    damping = params.damping
+    if damping is not None and damping.kind == "oil" and step > damping.tau:
+        raise ParameterError(
+            f"{flag} = {step:g} s is longer than the oil time constant τ = {damping.tau:g} s "
+            f"(--damping-tau); RK4 needs {flag} ≤ τ"
+        )
+
+
+MAX_ROWS = 10_000_000
+"""Most output rows (``--duration`` / ``--output-interval``) a command accepts."""
+MAX_STEPS = 100_000_000
+"""Most integration steps (``--duration`` / step) of one trajectory a command accepts."""
+MAX_TRAJECTORY_STEPS = 10_000_000_000
+"""Most ``--runs`` × steps of ``montecarlo`` (about an hour on one core)."""
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(flag: str, value: int) -> int:
+    """A random seed: an integer in [0, 2^63 − 1] (numpy refuses negative seeds)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
+        raise ParameterError(f"{flag} = {value!r} is outside the allowed range [0, 2^63 - 1]")
+    return value
+
+
+def check_work(duration: float, interval: float, step: float | None, runs: int = 1) -> None:
+    """Refuse requests whose size alone is absurd (rows, integration steps) before allocating them."""
+    rows = duration / interval
+    if rows > MAX_ROWS:
+        raise ParameterError(
+            f"--duration / --output-interval = {rows:.3g} output rows; at most {MAX_ROWS:.0e} are allowed"
+        )
+    if step is not None:
+        steps = duration / step
+        if steps > MAX_STEPS:
+            raise ParameterError(
+                f"--duration / step = {steps:.3g} integration steps; at most {MAX_STEPS:.0e} are allowed"
+            )
+        if runs * steps > MAX_TRAJECTORY_STEPS:
+            raise ParameterError(
+                f"--runs × steps = {runs * steps:.3g} trajectory-steps; at most {MAX_TRAJECTORY_STEPS:.0e} "
+                "are allowed"
+            )
+
+
 def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> None:
     """Write a CSV with ``header`` and one row per line of ``rows`` (full float precision)."""
     target = sys.stdout if str(path) == "-" else open(path, "w", newline="", encoding="utf-8")
@@ -268,20 +330,28 @@ def _undamped_rows(result: SimulationResult) -> np.ndarray:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario and write a CSV (and a plot)."""
+    output = check_file("--output", args.output, args.overwrite)
+    plot = check_file("--plot", args.plot, args.overwrite)
+    check_distinct(("--output", output), ("--plot", plot))
+    seed = check_seed("--seed", args.seed)
     params, latitude = compass_from_args(args)
     scenario = scenario_from_args(args)
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
+    max_step = check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s")
+    check_work(duration, interval, max_step if args.method == "rk4" else None)
+    if args.method == "rk4":
+        check_step_resolves_modes("--max-step", max_step, params, latitude)
     _check_speed_has_equilibrium(scenario, duration, latitude, params)
-    psd_z = check_range("--torque-psd", args.torque_psd, 0.0, None, unit=" N^2*m^2*s")
+    psd_z = check_range("--torque-psd", args.torque_psd, 0.0, 1.0, unit=" N^2*m^2*s")
     options: dict[str, Any] = dict(
         start=args.start,
         model=args.model,
         fixed_latitude=args.fixed_latitude,
         torque_psd=(0.0, 0.0, psd_z, 0.0),
-        seed=args.seed,
+        seed=seed,
         method=args.method,
-        max_step=check_range("--max-step", args.max_step, 0.0, 60.0, low_open=True, unit=" s"),
+        max_step=max_step,
     )
     if params.damping is not None:  # the compiled kernel is undamped: it declines the valve option
         from .core.damping import Valve
@@ -297,24 +367,28 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .cli_damping import DAMPED_COLUMNS
 
     header = SIMULATE_COLUMNS + (DAMPED_COLUMNS if params.damping is not None else ())
-    write_csv(args.output, header, rows)
-    if args.plot:
+    write_csv(output or "-", header, rows)
+    if plot is not None:
         from .plots import plot_simulation
 
         plot_simulation(
-            result, args.plot, title=f"{params.name}, φ = {math.degrees(latitude):g}°, {args.scenario}"
+            result, plot, title=f"{params.name}, φ = {math.degrees(latitude):g}°, {args.scenario}"
         )
     return 0
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Variance of x1..x4 under a white-noise M_z, sample over runs against (6.9)."""
+    output = check_file("--output", args.output, args.overwrite)
+    seed = check_seed("--seed", args.seed)
     params, latitude = compass_from_args(args)
     runs = int(check_range("--runs", args.runs, 2, 10_000_000))
     duration = check_range("--duration", args.duration, 0.0, None, low_open=True, unit=" s")
     interval = check_range("--output-interval", args.output_interval, 0.0, duration, low_open=True, unit=" s")
-    psd = check_range("--torque-psd", args.torque_psd, 0.0, None, low_open=True, unit=" N^2*m^2*s")
+    psd = check_range("--torque-psd", args.torque_psd, 0.0, 1.0, low_open=True, unit=" N^2*m^2*s")
     step = check_range("--step", args.step, 0.0, interval, low_open=True, unit=" s")
+    check_work(duration, interval, step, runs)
+    check_step_resolves_modes("--step", step, params, latitude)
     with Progress("montecarlo", sys.stderr) as progress:
         result = monte_carlo(
             params,
@@ -323,7 +397,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             duration,
             interval,
             (0.0, 0.0, psd, 0.0),
-            seed=args.seed,
+            seed=seed,
             step=step,
             progress=progress.update,
         )
@@ -333,8 +407,15 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         theory = random_torque_covariance(latitude, params, psd).variances(result.t)[:4]
     else:
         theory = fixed_foundation(latitude, params).variance(result.t, psd, params)
-    write_csv(args.output, MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
+    write_csv(output or "-", MONTECARLO_COLUMNS, np.column_stack([result.t, result.variance.T, theory.T]))
     return 0
+
+
+def add_overwrite_option(parser: argparse.ArgumentParser) -> None:
+    """``--overwrite``: replace existing outputs (refused by default, checked before any work)."""
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace existing outputs (default: refuse them)"
+    )
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
@@ -392,6 +473,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=0.0, help="white-noise M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--plot", default=None, help="write a PNG plot here")
+    add_overwrite_option(p)
     from .cli_damping import add_settle_subcommand, add_valve_option
 
     add_valve_option(p)
@@ -406,6 +488,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, required=True, help="M_z intensity S_M [N²·m²·s]")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--output", default="-", help="CSV path (- = stdout)")
+    add_overwrite_option(p)
     p.set_defaults(func=cmd_montecarlo)
 
     add_settle_subcommand(sub)

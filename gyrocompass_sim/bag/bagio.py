@@ -574,17 +574,27 @@ class BagReader:
             reader = AnyReader([source])
             reader.open()
         except Exception as error:  # rosbags: AnyReaderError, or KeyError/TypeError etc. on odd metadata
-            if has_metadata:
-                detail = _one_line(error)
-                if "magic" in detail or "runcated" in detail:
-                    detail = f"truncated or damaged .mcap file ({detail})"
-                raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
+            detail = _one_line(error)
             files = [source] if source.is_file() else _mcap_files(source)
-            self._recovered = _recover_mcap(files, self.path)
+            if has_metadata and all(_ends_with_magic(f) for f in files):
+                # complete files, yet refused: not a truncation
+                raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
+            try:
+                self._recovered = _recover_mcap(files, self.path)
+            except BagCorruptError as recovery_error:
+                if has_metadata and "no complete chunk" not in str(recovery_error):
+                    raise BagCorruptError(f"{self.path}: corrupt bag: {detail}") from None
+                raise
             self.info = self._recovered_info()
+            why = (
+                f"metadata.yaml is present but the bag does not open ({detail})"
+                if has_metadata
+                else "recording was not closed (no MCAP summary)"
+            )
             LOG.warning(
-                "%s: recording was not closed (no MCAP summary); recovered %d messages from complete chunks",
+                "%s: %s; recovered %d messages from complete chunks",
                 self.path,
+                why,
                 self.info.message_count,
             )
             return
@@ -721,6 +731,19 @@ def _has_mcap_magic(path: Path) -> bool:
         return False
 
 
+def _ends_with_magic(path: Path) -> bool:
+    """True if the file ends with the MCAP magic (written last: the file is complete)."""
+    try:
+        with path.open("rb") as stream:
+            size = os.fstat(stream.fileno()).st_size
+            if size < 2 * len(_MCAP_MAGIC):
+                return False
+            stream.seek(size - len(_MCAP_MAGIC))
+            return stream.read() == _MCAP_MAGIC
+    except OSError:
+        return False
+
+
 def _mcap_files(folder: Path) -> list[Path]:
     """The .mcap files of a folder without metadata.yaml, in recording order: the closed split files
     NAME_0, NAME_1, ... then the open NAME.mcap; raises BagError when there is none."""
@@ -795,6 +818,7 @@ def _scan_mcap(mcap: Path, bag: Path) -> _Scan:
     per_chunk: list[list[BagMessage]] = []
     current: list[BagMessage] = []
     chunks, compression = 0, None
+    size = 0
     try:
         with mcap.open("rb") as stream:
             size = os.fstat(stream.fileno()).st_size
@@ -840,9 +864,9 @@ def _recover_mcap(files: Sequence[Path], bag: Path) -> list[BagMessage]:
     """Messages of every complete record of MCAP files (the last without summary), in time order."""
     scans = [_scan_mcap(mcap, bag) for mcap in files]
     if not any(scan.channels for scan in scans):
-        names = ", ".join(f.name for f in files)
+        names = ", ".join(f"{f.name} ({scan.file_bytes} bytes)" for f, scan in zip(files, scans, strict=True))
         raise BagCorruptError(
-            f"{bag}: truncated MCAP file {names} with no complete chunk (nothing to recover)"
+            f"{bag}: corrupt bag: truncated MCAP file {names} with no complete chunk (nothing to recover)"
         )
     return list(heapq.merge(*(scan.messages for scan in scans), key=_time))
 
@@ -946,7 +970,7 @@ def reindex(
         sum(x.file_bytes for x in scans),
     )
     if not scan.channels:
-        names = ", ".join(f.name for f in files)
+        names = ", ".join(f"{f.name} ({scan.file_bytes} bytes)" for f, scan in zip(files, scans, strict=True))
         raise BagCorruptError(f"{path}: MCAP file {names} has no complete chunk (nothing to recover)")
     chosen = compression or {"zstd": "zstd", "lz4": "lz4"}.get(scan.compression, "none")
     target = Path(output) if output is not None else path
