@@ -281,11 +281,16 @@ def test_truncated_bag_gives_clear_error(tmp_path):
     write_sample_bag(bag, n=200)
     mcap = bag / "trunc.mcap"
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    # metadata.yaml present, the .mcap cut in half (issue 11, item 15): recovered from its complete chunks
+    info = bag_info(bag)
+    assert info.recovered and 0 < info.message_count <= 5 * 200  # every message of the complete chunks
+    assert len(list(read_bag(bag))) == info.message_count
+    cut = tmp_path / "cut"
+    write_sample_bag(cut, n=200)
+    (cut / "cut.mcap").write_bytes((cut / "cut.mcap").read_bytes()[:100])
     with pytest.raises(BagCorruptError) as caught:
-        read_bag(bag)
-    _assert_one_line(caught.value, str(bag), "corrupt")
-    with pytest.raises(BagCorruptError) as caught:
-        bag_info(bag)
+        read_bag(cut)
+    _assert_one_line(caught.value, str(cut), "corrupt")
     # a bare .mcap cut before its first chunk ends has nothing to recover
     tiny = tmp_path / "tiny.mcap"
     tiny.write_bytes(mcap.read_bytes()[:100])

@@ -183,7 +183,7 @@ def test_play_wrong_types_and_corrupt_bag_exit_2_with_one_line(graph, tmp_path):
     truncated = tmp_path / "truncated"
     write_bag(truncated)
     mcap = truncated / "truncated.mcap"
-    mcap.write_bytes(mcap.read_bytes()[:-200])
+    mcap.write_bytes(mcap.read_bytes()[:100])  # cut before its first chunk ends: nothing to recover
     proc = subprocess.run(
         [sys.executable, "-m", "gyrocompass_sim.cli", "play", str(truncated)],
         env=graph.env,

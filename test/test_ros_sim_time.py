@@ -202,6 +202,10 @@ def test_sim_time_circulation_matches_offline_simulation(context, tmp_path):
         + report.split("\n")[0]
     )
     assert np.abs(ref.x[0]).max() > 10 * ARCMIN
-    assert np.abs(d_heading[away]).max() < 0.2 * ARCMIN, report
-    assert np.abs(d_x1[away]).max() < 0.2 * ARCMIN, report
+    # present-time outputs: the floors of issue 7 (0.02° RMS, 0.05° max away from the kink); the state-time
+    # outputs of the previous release were held to 0.2′, which the prediction to the present (its chord, and
+    # which samples had arrived at a tick under load) does not promise
+    assert rms_deg <= 0.02, report
+    assert np.degrees(np.abs(d_heading[away]).max()) <= 0.05, report
+    assert np.degrees(np.abs(d_x1[away]).max()) <= 0.05, report
     assert np.abs(d_x1).max() < 1.5 * ARCMIN, report
