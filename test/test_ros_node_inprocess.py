@@ -220,3 +220,40 @@ def test_in_process_stale_inputs_then_clock_jump_back(context):
         assert last.orientation_covariance[8] < 1e-3  # valid again
     finally:
         h.close()
+
+
+def test_live_valve_auto_closes_in_a_turn_and_reopens_after_the_hold(context):
+    """Issue 8, node: the damped compass with the auto valve (the node's default) closes the oil valve while
+    the ship turns and opens it again the hold time (300 s) after the turn; the diagnostics show it."""
+    h = Harness(context, damping="oil", valve="auto", rate_hz=1.0, accel_window_s=8.0, input_timeout_s=3.0)
+    t0 = 5_000 * NS
+    turn_start, turn_end = 40, 70  # s: a 30° turn at 1°/s
+    speed = 10.0
+    try:
+        for k in range(turn_end + 340):
+            if k < turn_start:
+                course = math.radians(90.0)
+            elif k < turn_end:
+                course = math.radians(90.0 + (k - turn_start))
+            else:
+                course = math.radians(120.0)
+            h.step(t0 + k * NS, speed * math.sin(course), speed * math.cos(course), expect_tick=False)
+        h.wait_for(lambda: len(h.got["diagnostics"]) > 300)
+    finally:
+        h.close()
+    rows = []
+    for array in h.got["diagnostics"]:
+        values = {kv.key: kv.value for kv in array.status[0].values}
+        if "valve_open" in values:
+            rows.append(
+                (stamp_to_ns(array.header.stamp) / NS - 5_000, values["valve_open"] == "true", values)
+            )
+    assert rows and all(r[2]["damping"] == "oil" and r[2]["valve"] == "auto" for r in rows)
+    closed = [t for t, is_open, _ in rows if not is_open]
+    assert closed, "the valve never closed"
+    # the state lags the clock by DELAY_S plus half the 8 s window here; the valve follows the state's motion
+    lag = 4.0 + 0.5
+    assert turn_start - 8.0 < min(closed) - lag < turn_start + 4.0
+    assert abs(max(closed) - lag - (turn_end + 300.0)) < 8.0
+    assert all(is_open for t, is_open, _ in rows if t - lag > turn_end + 310.0)
+    assert any(is_open for t, is_open, _ in rows if t - lag > turn_end + 310.0)
