@@ -5,9 +5,10 @@ The recorded inputs (NavSatFix + TwistStamped, or Odometry) are fed, in log-time
 at ``rate_hz`` on the bag's clock: ticks fall on the grid k/rate_hz of bag time, and a message logged at
 the same instant as a tick is taken before the tick. The output bag holds the input topics (raw CDR,
 as recorded) and every topic the live node would have published, logged at the tick time. Same bag,
-same configuration, same seed: the same output, bit for bit. Ticking starts at the first input
-message; a silence in the inputs longer than a minute (e.g. messages logged at 0 before a sim clock
-started) is skipped as a jump of the clock instead of being ticked through.
+same configuration, same seed: the same output, bit for bit. Ticking runs from the first input message
+to the last one (not to the end of other topics); a silence in the inputs longer than a minute (e.g.
+messages logged at 0 before a sim clock started) is skipped as a jump of the clock instead of being
+ticked through.
 
 A live node receives each message some transport latency after it was logged, and its timer does not
 fall on the same grid: its outputs differ from a replay by that timing only (see the tests for the
@@ -87,6 +88,7 @@ def replay(
     gap_ns = int(max(GAP_S, 10 * config.input_timeout_s) * NS)
     inputs = ticks = outputs = skipped = 0
     span = max(1, end_ns - start_ns)
+    last_input_ns = start_ns
     diagnostics_period_ns = int(round(diagnostics_period_s * NS))
     last_diagnostics: int | None = None
 
@@ -129,10 +131,13 @@ def replay(
             if copy_inputs:
                 writer.write(message.topic, message.timestamp_ns, message.data)
             inputs += 1
+            last_input_ns = message.timestamp_ns
             if progress is not None and inputs % 500 == 0:
                 progress((message.timestamp_ns - start_ns) / span)
-        run_ticks(end_ns, inclusive=True)
+        # Tick to the last input, not to the end of the bag: other topics (a reference heading, the outputs
+        # of a recording) may run on after the inputs, and the compass would only flag them stale.
+        run_ticks(last_input_ns, inclusive=True)
     if progress is not None:
         progress(1.0)
     rejected = sum(pipeline.rejected.values())
-    return ReplayStats(inputs, ticks, outputs, (end_ns - start_ns) / NS, rejected, skipped)
+    return ReplayStats(inputs, ticks, outputs, (last_input_ns - start_ns) / NS, rejected, skipped)
