@@ -46,6 +46,8 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from ..errors import one_line
+
 __all__ = [
     "COMPRESSIONS",
     "DEFAULT_CHUNK_INTERVAL",
@@ -189,7 +191,7 @@ def deserialize(message: BagMessage) -> Any:
     try:
         return deserialize_message(message.data, cls)
     except Exception as error:  # rclpy raises RuntimeError/TypeError subclasses from C
-        detail = _one_line(error).split(", at /")[0]  # drop the C source location rclpy appends
+        detail = one_line(error).split(", at /")[0]  # drop the C source location rclpy appends
         raise BagCorruptError(
             f"message on {message.topic!r} at t={message.timestamp_ns} ns does not decode as "
             f"{message.msgtype}: {detail}"
@@ -574,7 +576,7 @@ class BagReader:
             reader = AnyReader([source])
             reader.open()
         except Exception as error:  # rosbags: AnyReaderError, or KeyError/TypeError etc. on odd metadata
-            detail = _one_line(error)
+            detail = one_line(error)
             files = [source] if source.is_file() else _mcap_files(source)
             if has_metadata and all(_ends_with_magic(f) for f in files):
                 # complete files, yet refused: not a truncation
@@ -667,7 +669,7 @@ class BagReader:
             for connection, timestamp, data in reader.messages(connections=connections):
                 yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
         except Exception as error:  # any failure inside rosbags here means damaged data
-            raise BagCorruptError(f"{self.path}: corrupt bag: {_one_line(error)}") from None
+            raise BagCorruptError(f"{self.path}: corrupt bag: {one_line(error)}") from None
 
     def close(self) -> None:
         """Release the file."""
@@ -714,13 +716,6 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
     """Topics, counts and time span of a bag (recovered if interrupted)."""
     with BagReader(path) as reader:
         return reader.info
-
-
-def _one_line(error: BaseException) -> str:
-    text = " ".join(str(error).split())
-    if isinstance(error, (KeyError, TypeError, AttributeError, IndexError)):
-        text = f"{type(error).__name__}: {text}"  # bare 'version' says little
-    return text or type(error).__name__
 
 
 def _has_mcap_magic(path: Path) -> bool:
@@ -853,7 +848,7 @@ def _scan_mcap(mcap: Path, bag: Path) -> _Scan:
             except EndOfFile:
                 pass
     except (McapError, OSError, ValueError, IndexError, KeyError) as error:
-        raise BagCorruptError(f"{bag}: corrupt MCAP file {mcap.name}: {_one_line(error)}") from None
+        raise BagCorruptError(f"{bag}: corrupt MCAP file {mcap.name}: {one_line(error)}") from None
     if current:
         per_chunk.append(current)
     messages = list(heapq.merge(*(sorted(c, key=_time) for c in per_chunk), key=_time))

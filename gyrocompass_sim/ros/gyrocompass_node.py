@@ -51,6 +51,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import NavSatFix
 
 from ..core.params import ParameterError
+from ..errors import one_line
 from ..rosmsg.contract import (
     MESSAGE_CLASSES,
     TOPIC_DEVIATION,
@@ -132,12 +133,6 @@ def check_overrides(overrides: Mapping[str, Any], known: set[str]) -> None:
         raise ParameterError(
             f"{name} is not a parameter of gyrocompass_node{hint}; see gyrocompass_node --help"
         )
-
-
-def one_line(error: BaseException) -> str:
-    """An exception as one line: its message (or its type), newlines folded."""
-    text = " ".join(str(error).split()) or type(error).__name__
-    return text if len(text) <= 500 else text[:497] + "..."
 
 
 class GyrocompassNode(Node):

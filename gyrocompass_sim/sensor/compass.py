@@ -1,19 +1,16 @@
-"""The gyrocompass node's logic without spinning: messages and a clock value in, messages out.
+"""The compass as a sensor, without ROS: plain samples and clock values in, plain outputs out.
 
-:class:`CompassPipeline` is driven purely by message objects and nanosecond clock values, so the
-live node (``gyrocompass_node``) and offline tools (bag replay) share it and get identical,
-seed-deterministic results for the same call sequence::
+:class:`CompassSensor` is driven purely by checked samples (:mod:`.samples`) and nanosecond clock
+values, so the live node and the offline tools (through
+:class:`~gyrocompass_sim.rosmsg.pipeline.CompassPipeline`, which parses and builds the messages) get
+identical, seed-deterministic results for the same call sequence::
 
-    pipeline = CompassPipeline(PipelineConfig(rate_hz=10.0))
-    pipeline.on_fix(navsatfix_msg, receive_ns)        # sensor_msgs/NavSatFix
-    pipeline.on_vel(twist_stamped_msg, receive_ns)    # geometry_msgs/TwistStamped (ENU)
-    pipeline.on_odom(odometry_msg, receive_ns)        # nav_msgs/Odometry (velocity_source = odom)
-    for topic, message in pipeline.tick(now_ns):      # call at rate_hz
-        publish(topic, message)
-
-Three layers, kept apart: **parsing** (``parse_fix``/``parse_vel``/``parse_odom``: message -> sample or
-:class:`InputRejected`), **policy** (:class:`CompassPipeline`: acceleration estimator, integration,
-validity/staleness state machine, correction mode) and **publishing** (``*_message`` builders).
+    sensor = CompassSensor(PipelineConfig(rate_hz=10.0))
+    sensor.take_fix(FixSample(stamp_ns, latitude), receive_ns)
+    sensor.take_velocity(VelSample(stamp_ns, v_east, v_north), INPUT_VEL, receive_ns)
+    result = sensor.tick(now_ns)                      # call at rate_hz
+    result.heading                                    # HeadingOutput for now_ns (None before the start)
+    result.status                                     # SensorStatus once per second (else None)
 
 Policy, in short (SI and radians throughout):
 
@@ -29,7 +26,21 @@ Policy, in short (SI and radians throughout):
   (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.sensor.accel`, with an
   allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
   fix that was newest at the tick, propagated by φ' = v_N/R, velocity and acceleration from the
-  same fit. Every output is stamped with the state time it describes.
+  same fit. The state there is authoritative.
+- **Outputs for the present** (``output_time: present``, the default): each tick at clock time t gives the
+  reading for t, stamped t: the state predicted from the state time to t on the chord of the velocity
+  change (:meth:`CompassSensor._predict`), the ship's heading from the newest sample carried forward
+  (:meth:`CompassSensor._present_motion`). The prediction is thrown away at every tick. With
+  ``output_time: state`` the outputs describe, and are stamped with, the state time.
+- **Plausibility.** Velocities faster than ``max_speed_mps``, velocity changes faster than
+  ``max_acceleration_mps2`` (plus :data:`VELOCITY_NOISE_ALLOWANCE`) and fixes moving faster than
+  ``max_speed_mps`` (plus :data:`POSITION_NOISE_ALLOWANCE`) are rejected and counted, never integrated.
+- **Gaps.** Inputs stale longer than ``gap_restart_s``, or a forward clock jump beyond :data:`MAX_TICK_S`:
+  the integration restarts from the configured start once the inputs are back (the state integrated on
+  held motion carries an error nobody can know); :meth:`CompassSensor._restart_after_gap`.
+- **Damping** (``damping`` oil | tilt): the state has six entries (the oil levels); the valve follows
+  ``valve``; settled by the ISO 22090-1 rule measured live on x1
+  (:class:`~gyrocompass_sim.core.settle.LiveSettling`).
 - **Time bases.** Stamps are taken to be on the node clock unless even the sample that agreed best with
   it since the last reset (the smallest |receive − stamp|) was off by more than ``input_timeout_s`` (a
   driver stamping in another time base, a looping bag): then that sample's receive − stamp maps stamps
@@ -103,7 +114,7 @@ from ..core.damping import (
 from ..core.dynamics import ModelConstants, frame_of, rates, rates_from_frame
 from ..core.settle import LiveSettling
 from .accel import AccelerationEstimator, VelocityEstimate
-from .config import PHYSICS_FIELDS, PipelineConfig
+from .config import OUTPUT_PRESENT, PHYSICS_FIELDS, PipelineConfig
 from .samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, NS, TWO_PI, FixSample, HeadingHistory, VelSample
 
 UNKNOWN_VARIANCE = 1.0e6
@@ -132,8 +143,6 @@ PREDICT_PIECE_S = 5.0
 """Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped): the
 output delay is 2.5 s, so one chord from the state time to the present (measured: the same error as
 pieces of 0.25 s, at a fifth of the cost)."""
-OUTPUT_PRESENT, OUTPUT_STATE = "present", "state"
-"""Values of ``output_time``: outputs for the tick's clock time (default), or for the state time."""
 
 STATE_SETTLING = "settling"
 STATE_SETTLED = "settled"
@@ -347,8 +356,7 @@ class CompassSensor:
         self._last_event = ""
         self._last_event_ns: int | None = None
         self._ff_cache: tuple[float, Any] | None = None
-        self._settling = LiveSettling()
-        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
+        self._reset_settling()
         self._stale_since: int | None = None  # clock time the inputs went stale [ns]
         self._restarts = 0
 
@@ -398,6 +406,11 @@ class CompassSensor:
             if self.estimator.keep_s != self._keep_s(config):
                 self.estimator.keep_s = max(2.0 * self.estimator.window_s, self._keep_s(config))
 
+    def _reset_settling(self) -> None:
+        """Start the ISO settling rule afresh (a new start, another damping, a new timeline)."""
+        self._settling = LiveSettling()
+        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
+
     def _change_damping(self, params: CompassParameters) -> None:
         """Switch the damping at run time and keep integrating: the state is resized (the oil put at rest
         for the present motion, or dropped) and the valve kept."""
@@ -405,8 +418,7 @@ class CompassSensor:
         self.constants = ModelConstants.from_parameters(params)
         self._ff_cache = None
         self._shadow = None  # its steps were taken with the old damping
-        self._settling = LiveSettling()
-        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
+        self._reset_settling()
         stepper = self._stepper
         if stepper is None or self._t_state is None or self._fix is None or self._held is None:
             self._stepper = None
@@ -660,7 +672,7 @@ class CompassSensor:
             self._t_state = now - self.delay_ns
         self._last_output_ns = None
         self._last_diag = None
-        self._settling, self._settled_until = LiveSettling(), -1  # its readings belong to the old timeline
+        self._reset_settling()  # its readings belong to the old timeline
         self._event(now, f"clock jumped back by {jump:.3f} s: estimator reset, integration continues")
 
     def _start(self, now: int) -> None:
@@ -693,8 +705,7 @@ class CompassSensor:
             # the oil at rest for the velocity without the accelerations, as the core's starts (D.2)
             motion=MotionInput(motion.latitude, motion.v_east, motion.v_north),
         )
-        self._settling = LiveSettling()
-        self._settled_until = -1  # stamp of the last sample given to the settling rule [ns]
+        self._reset_settling()
         self._t_state = now
         self._start_ns = now
         self._integrated_s = 0.0

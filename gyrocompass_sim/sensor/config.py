@@ -27,6 +27,8 @@ from ..core.params import (
 )
 
 NMEA_RATES_HZ = (1, 5, 10, 50)
+OUTPUT_PRESENT, OUTPUT_STATE = "present", "state"
+"""Values of ``output_time``: outputs for the tick's clock time (default), or for the state time."""
 
 
 @dataclass(frozen=True)
@@ -180,7 +182,7 @@ SPECS: tuple[ParameterSpec, ...] = (
         "present",
         "what time the outputs describe and are stamped with: present (the tick's clock time, the state "
         "predicted over the output delay) or state (the integrated state's time, output delay behind)",
-        choices=("present", "state"),
+        choices=(OUTPUT_PRESENT, OUTPUT_STATE),
     ),
     ParameterSpec(
         "max_speed_mps",
@@ -315,7 +317,7 @@ class PipelineConfig:
     accel_window_s: float = 4.0
     accel_fit_order: int = 2
     input_latency_s: float = 0.5
-    output_time: str = "present"
+    output_time: str = OUTPUT_PRESENT
     max_speed_mps: float = 60.0
     max_acceleration_mps2: float = 5.0
     gap_restart_s: float = 60.0
