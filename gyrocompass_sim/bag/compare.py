@@ -619,8 +619,8 @@ def compare(
     *,
     compass: str | None = None,
     torque_psd_z: float = 0.0,
-    fix_topic: str = "fix",
-    vel_topic: str = "vel",
+    fix_topic: str = TOPIC_FIX,
+    vel_topic: str = TOPIC_VEL,
 ) -> Report:
     """Compare one bag (or a set with random torque) with theory; see the module docstring."""
     recs = [load(b, fix_topic, vel_topic) for b in bags]

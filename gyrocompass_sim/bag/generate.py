@@ -18,7 +18,7 @@ from typing import Any
 
 from ..core.params import EarthConstants, ParameterError
 from ..core.scenarios import ScenarioSpec, ShipTrack
-from ..rosmsg.contract import fix_message, vel_message
+from ..rosmsg.contract import MESSAGE_TYPES, TOPIC_FIX, TOPIC_VEL, fix_message, vel_message
 from ..sensor.config import PipelineConfig
 from .bagio import BagExistsError, BagWriter
 from .replay import ReplayStats, replay
@@ -54,15 +54,15 @@ def write_inputs(path: str | Path, ship: Mapping[str, Any], duration_s: float, r
     )
     samples = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
     with BagWriter(path) as writer:
-        writer.add_topic("fix", "sensor_msgs/msg/NavSatFix")
-        writer.add_topic("vel", "geometry_msgs/msg/TwistStamped")
+        writer.add_topic(TOPIC_FIX, MESSAGE_TYPES[TOPIC_FIX])
+        writer.add_topic(TOPIC_VEL, MESSAGE_TYPES[TOPIC_VEL])
         for k in range(samples):
             t = k / rate_hz
             track.advance(t)
             stamp = EPOCH_NS + round(t * 1e9)
             v = scenario.velocity(t)
-            writer.write_message("fix", stamp, fix_message(stamp, track.latitude, track.longitude))
-            writer.write_message("vel", stamp, vel_message(stamp, v.v_east, v.v_north))
+            writer.write_message(TOPIC_FIX, stamp, fix_message(stamp, track.latitude, track.longitude))
+            writer.write_message(TOPIC_VEL, stamp, vel_message(stamp, v.v_east, v.v_north))
     return samples
 
 

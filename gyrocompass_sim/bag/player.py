@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ..rosmsg.contract import TOPIC_CLOCK
 from ..signals import StopFlag
 from .bagio import BagError, BagInfo, BagReader, deserialize, fully_qualified, message_class
 
@@ -139,7 +140,7 @@ class _Playback:
             from rosgraph_msgs.msg import Clock
 
             self.clock_cls = Clock
-            self.clock_pub = node.create_publisher(Clock, "/clock", CLOCK_QOS)
+            self.clock_pub = node.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
         self.next_clock = 0.0
         self.next_report = 0.0
         self.last_clock = 0

@@ -22,7 +22,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..rosmsg.contract import MESSAGE_TYPES, OUTPUT_TOPICS, TOPIC_DIAGNOSTICS
+from ..rosmsg.contract import (
+    MESSAGE_TYPES,
+    OUTPUT_TOPICS,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_FIX,
+    TOPIC_ODOM,
+    TOPIC_VEL,
+)
 from ..rosmsg.pipeline import CompassPipeline
 from ..sensor.config import PipelineConfig
 from ..sensor.samples import INPUT_FIX, INPUT_VEL, NS
@@ -51,9 +58,9 @@ def replay(
     output: str | Path,
     config: PipelineConfig,
     *,
-    fix_topic: str = "fix",
-    vel_topic: str = "vel",
-    odom_topic: str = "odom",
+    fix_topic: str = TOPIC_FIX,
+    vel_topic: str = TOPIC_VEL,
+    odom_topic: str = TOPIC_ODOM,
     copy_inputs: bool = True,
     diagnostics_period_s: float = 0.0,
     progress: Callable[[float], None] | None = None,

@@ -35,7 +35,16 @@ from sensor_msgs.msg import NavSatFix
 from ..core.motion import SCENARIOS, Scenario
 from ..core.params import EarthConstants, ParameterError
 from ..core.scenarios import ScenarioSpec, ShipTrack
-from ..rosmsg.contract import fix_message, ns_to_stamp, odom_message, vel_message
+from ..rosmsg.contract import (
+    TOPIC_CLOCK,
+    TOPIC_FIX,
+    TOPIC_ODOM,
+    TOPIC_VEL,
+    fix_message,
+    ns_to_stamp,
+    odom_message,
+    vel_message,
+)
 from ..sensor.samples import NS
 from .node_help import help_text, wants_help
 
@@ -133,9 +142,9 @@ class ShipMotionNode(Node):
         self.started = False
         self._matched_at: float | None = None
         self.samples = 0
-        self.fix_pub = self.create_publisher(NavSatFix, "fix", 10)
-        self.vel_pub = self.create_publisher(TwistStamped, "vel", 10)
-        self.odom_pub = self.create_publisher(Odometry, "odom", 10)
+        self.fix_pub = self.create_publisher(NavSatFix, TOPIC_FIX, 10)
+        self.vel_pub = self.create_publisher(TwistStamped, TOPIC_VEL, 10)
+        self.odom_pub = self.create_publisher(Odometry, TOPIC_ODOM, 10)
         self.sample_period = 1.0 / float(self.values["rate_hz"])
         self.duration = float(self.values["duration_s"])
         speedup = float(self.values["clock_speedup"])
@@ -143,7 +152,7 @@ class ShipMotionNode(Node):
         if speedup > 0.0:
             start = float(self.values["clock_start_s"]) or float(math.floor(time.time()))
             self.origin_ns = int(round(start * NS))
-            self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+            self.clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, 10)
             self.sim_step = speedup / float(self.values["clock_rate_hz"])
             self.sim_t = 0.0
             self.next_sample = 0

@@ -73,7 +73,6 @@ MESSAGE_CLASSES: dict[str, type] = {
     TOPIC_CLOCK: Clock,
 }
 """The message class of every topic of the contract (default names; remapped names keep the type)."""
-INPUT_TOPICS = (TOPIC_FIX, TOPIC_VEL, TOPIC_ODOM)
 OUTPUT_TOPICS = (TOPIC_HEADING, TOPIC_DEVIATION, TOPIC_TRUE, TOPIC_DIAGNOSTICS)
 
 
