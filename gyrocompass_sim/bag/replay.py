@@ -34,7 +34,7 @@ from ..rosmsg.pipeline import CompassPipeline
 from ..sensor.config import PipelineConfig
 from ..sensor.samples import INPUT_FIX, INPUT_VEL, NS
 from ..sensor.ticker import GridTicker
-from .bagio import BagError, BagWriter, bag_info, deserialize, fully_qualified, read_bag
+from .bagio import BagError, BagWriter, bag_info, fully_qualified, read_bag
 
 GAP_S = 60.0
 """Silences in the inputs longer than max(GAP_S, 10·input_timeout_s) are skipped (a clock jump)."""
@@ -109,15 +109,17 @@ def replay(
             nonlocal ticks, outputs, last_diagnostics
             for tick_ns in ticker.due(until_ns, inclusive)[0]:
                 ticks += 1
-                for out_topic, message in pipeline.tick(tick_ns):
-                    if out_topic == TOPIC_DIAGNOSTICS and diagnostics_period_ns:
-                        if (
-                            last_diagnostics is not None
-                            and tick_ns - last_diagnostics < diagnostics_period_ns
-                        ):
-                            continue
-                        last_diagnostics = tick_ns
-                    writer.write_message(out_topic, tick_ns, message)
+                payloads, status = pipeline.tick_payloads(tick_ns)
+                for out_topic, data in payloads:
+                    writer.write(out_topic, tick_ns, data)
+                outputs += len(payloads)
+                if status is not None and (
+                    not diagnostics_period_ns
+                    or last_diagnostics is None
+                    or tick_ns - last_diagnostics >= diagnostics_period_ns
+                ):
+                    last_diagnostics = tick_ns
+                    writer.write_message(TOPIC_DIAGNOSTICS, tick_ns, status)
                     outputs += 1
 
         for message in itertools.chain([first], messages):
@@ -128,13 +130,12 @@ def replay(
                 skipped += 1
             run_ticks(message.timestamp_ns, inclusive=False)
             kind = wanted[fully_qualified(message.topic)]
-            msg = deserialize(message)
-            if kind == INPUT_FIX:
-                pipeline.on_fix(msg, message.timestamp_ns)
+            if kind == INPUT_FIX:  # the serialised message straight into the sensor (rosmsg.cdr)
+                pipeline.on_fix_bytes(message.data, message.timestamp_ns)
             elif kind == INPUT_VEL:
-                pipeline.on_vel(msg, message.timestamp_ns)
+                pipeline.on_vel_bytes(message.data, message.timestamp_ns)
             else:
-                pipeline.on_odom(msg, message.timestamp_ns)
+                pipeline.on_odom_bytes(message.data, message.timestamp_ns)
             if copy_inputs:
                 writer.write(message.topic, message.timestamp_ns, message.data)
             inputs += 1

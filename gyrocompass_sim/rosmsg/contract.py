@@ -51,6 +51,7 @@ from ..sensor.compass import (
     SensorStatus,
 )
 from ..sensor.samples import NS, TWO_PI, FixSample, VelSample, fix_sample, odom_sample, vel_sample
+from . import cdr
 
 # -- topics and types ---------------------------------------------------------------------------
 TOPIC_FIX = "fix"
@@ -192,6 +193,24 @@ def parse_odom(msg: Odometry, receive_ns: int, twist_frame: str = "body") -> Vel
     )
 
 
+def parse_fix_bytes(data: bytes | memoryview, receive_ns: int, params: CompassParameters) -> FixSample:
+    """:func:`parse_fix` of a serialised NavSatFix (raises InputRejected, or :class:`.cdr.CdrError`)."""
+    stamp, latitude, status = cdr.decode_navsatfix(data)
+    return fix_sample(stamp, receive_ns, latitude, status, params)
+
+
+def parse_vel_bytes(data: bytes | memoryview, receive_ns: int) -> VelSample:
+    """:func:`parse_vel` of a serialised TwistStamped."""
+    stamp, v_east, v_north = cdr.decode_twist_stamped(data)
+    return vel_sample(stamp, receive_ns, v_east, v_north)
+
+
+def parse_odom_bytes(data: bytes | memoryview, receive_ns: int, twist_frame: str = "body") -> VelSample:
+    """:func:`parse_odom` of a serialised Odometry."""
+    stamp, orientation, forward, left, yaw_rate = cdr.decode_odometry(data)
+    return odom_sample(stamp, receive_ns, orientation, forward, left, yaw_rate, twist_frame)
+
+
 # -- outputs: encode -----------------------------------------------------------------------------
 def heading_to_yaw(heading: float) -> float:
     """ENU yaw = π/2 − heading, wrapped to (−π, π] [rad] (REP-103)."""
@@ -202,21 +221,51 @@ def _diag3(a: float, b: float, c: float) -> Sequence[float]:
     return [a, 0.0, 0.0, 0.0, b, 0.0, 0.0, 0.0, c]
 
 
+_NO_ACCELERATION_COVARIANCE = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_RATE_COVARIANCE = tuple(_diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, RATE_OF_TURN_VARIANCE))
+
+
+def imu_fields(
+    heading: float, rate_of_turn: float, variance: float
+) -> tuple[tuple[float, float, float, float], tuple[float, ...], float]:
+    """The Imu layout of a heading (REP-145): the ENU orientation quaternion (x, y, z, w) of yaw
+    π/2 − heading, the orientation covariance (roll/pitch unknown, the heading variance [rad²] in [8])
+    and angular_velocity.z = −rate_of_turn [rad/s]. :func:`imu_message` and :func:`imu_bytes` both
+    build from it."""
+    yaw = heading_to_yaw(heading)
+    orientation = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    return orientation, tuple(_diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, variance)), -rate_of_turn
+
+
 def imu_message(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: float, variance: float) -> Imu:
     """sensor_msgs/Imu (REP-145): yaw-only ENU orientation, heading variance in orientation_covariance[8],
     roll/pitch unknown (:data:`UNKNOWN_VARIANCE`), yaw rate −rate_of_turn in angular_velocity.z,
     no linear acceleration (covariance[0] = −1)."""
+    orientation, covariance, yaw_rate = imu_fields(heading, rate_of_turn, variance)
     msg = Imu()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
-    yaw = heading_to_yaw(heading)
-    msg.orientation.z = math.sin(yaw / 2)
-    msg.orientation.w = math.cos(yaw / 2)
-    msg.orientation_covariance = _diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, variance)
-    msg.angular_velocity.z = -rate_of_turn
-    msg.angular_velocity_covariance = _diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, RATE_OF_TURN_VARIANCE)
-    msg.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = orientation
+    msg.orientation_covariance = list(covariance)
+    msg.angular_velocity.z = yaw_rate
+    msg.angular_velocity_covariance = list(_RATE_COVARIANCE)
+    msg.linear_acceleration_covariance = list(_NO_ACCELERATION_COVARIANCE)
     return msg
+
+
+def imu_bytes(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: float, variance: float) -> bytes:
+    """The serialised :func:`imu_message` of the same arguments, built without a message object."""
+    orientation, covariance, yaw_rate = imu_fields(heading, rate_of_turn, variance)
+    return cdr.encode_imu(
+        stamp_ns,
+        frame_id,
+        orientation,
+        covariance,
+        (0.0, 0.0, yaw_rate),
+        _RATE_COVARIANCE,
+        (0.0, 0.0, 0.0),
+        _NO_ACCELERATION_COVARIANCE,
+    )
 
 
 def deviation_message(
@@ -242,6 +291,23 @@ def heading_messages(out: HeadingOutput, frame_id: str, publish_true: bool) -> l
     if publish_true:
         msgs.append((TOPIC_TRUE, imu_message(out.stamp_ns, frame_id, out.true_heading, out.true_rate, 0.0)))
     return msgs
+
+
+def heading_payloads(out: HeadingOutput, frame_id: str, publish_true: bool) -> list[tuple[str, bytes]]:
+    """:func:`heading_messages` serialised (the same topics and fields), without message objects."""
+    stamp = out.stamp_ns
+    payloads = [
+        (TOPIC_HEADING, imu_bytes(stamp, frame_id, out.heading, out.rate_of_turn, out.variance)),
+        (
+            TOPIC_DEVIATION,
+            cdr.encode_vector3_stamped(
+                stamp, frame_id, float(out.alpha_star), float(out.x1), float(out.total_deviation)
+            ),
+        ),
+    ]
+    if publish_true:
+        payloads.append((TOPIC_TRUE, imu_bytes(stamp, frame_id, out.true_heading, out.true_rate, 0.0)))
+    return payloads
 
 
 # -- outputs: decode -----------------------------------------------------------------------------

@@ -11,6 +11,10 @@ sequence gives the same messages::
     pipeline.on_odom(odometry_msg, receive_ns)        # nav_msgs/Odometry (velocity_source = odom)
     for topic, message in pipeline.tick(now_ns):      # call at rate_hz
         publish(topic, message)
+
+The same with serialised messages (replay, and the node's raw subscriptions and publishers): the
+``*_bytes`` inputs and :meth:`CompassPipeline.tick_payloads` give the same samples and the same fields
+(:mod:`.cdr`), at a fraction of the cost of building message objects.
 """
 
 from __future__ import annotations
@@ -26,13 +30,19 @@ from ..core import CompassParameters
 from ..sensor.compass import CompassSensor, HeadingOutput
 from ..sensor.config import PipelineConfig
 from ..sensor.samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, InputRejected
+from .cdr import CdrError
 from .contract import (
+    MESSAGE_TYPES,
     TOPIC_DIAGNOSTICS,
     diagnostics_message,
     heading_messages,
+    heading_payloads,
     parse_fix,
+    parse_fix_bytes,
     parse_odom,
+    parse_odom_bytes,
     parse_vel,
+    parse_vel_bytes,
 )
 
 __all__ = ["CompassPipeline", "PipelineConfig"]
@@ -111,6 +121,34 @@ class CompassPipeline:
             return self.sensor.reject(INPUT_ODOM, receive_ns, str(error))
         return self.sensor.take_velocity(sample, INPUT_ODOM, receive_ns)
 
+    def on_fix_bytes(self, data: bytes | memoryview, receive_ns: int) -> str | None:
+        """:meth:`on_fix` of a serialised NavSatFix (bytes that do not decode are rejected, with why)."""
+        try:
+            sample = parse_fix_bytes(data, receive_ns, self.sensor.params)
+        except (InputRejected, CdrError) as error:
+            return self.sensor.reject(INPUT_FIX, receive_ns, _reason(INPUT_FIX, error))
+        return self.sensor.take_fix(sample, receive_ns)
+
+    def on_vel_bytes(self, data: bytes | memoryview, receive_ns: int) -> str | None:
+        """:meth:`on_vel` of a serialised TwistStamped."""
+        if self.config.velocity_source != INPUT_VEL:
+            return "ignored: velocity_source is not vel"
+        try:
+            sample = parse_vel_bytes(data, receive_ns)
+        except (InputRejected, CdrError) as error:
+            return self.sensor.reject(INPUT_VEL, receive_ns, _reason(INPUT_VEL, error))
+        return self.sensor.take_velocity(sample, INPUT_VEL, receive_ns)
+
+    def on_odom_bytes(self, data: bytes | memoryview, receive_ns: int) -> str | None:
+        """:meth:`on_odom` of a serialised Odometry."""
+        if self.config.velocity_source != INPUT_ODOM:
+            return "ignored: velocity_source is not odom"
+        try:
+            sample = parse_odom_bytes(data, receive_ns, self.config.odom_twist_frame)
+        except (InputRejected, CdrError) as error:
+            return self.sensor.reject(INPUT_ODOM, receive_ns, _reason(INPUT_ODOM, error))
+        return self.sensor.take_velocity(sample, INPUT_ODOM, receive_ns)
+
     def diagnostics(self, now_ns: int) -> DiagnosticArray:
         """The diagnostics message of the sensor's status at ``now_ns``."""
         return diagnostics_message(self.sensor.status(int(now_ns)))
@@ -127,3 +165,22 @@ class CompassPipeline:
             self.last_status_message = diagnostics_message(result.status)
             out.append((TOPIC_DIAGNOSTICS, self.last_status_message))
         return out
+
+    def tick_payloads(self, now_ns: int) -> tuple[list[tuple[str, bytes]], DiagnosticArray | None]:
+        """:meth:`tick` with the heading outputs serialised: ``(topic, CDR bytes)`` pairs, and the
+        diagnostics message when it is due (once a second; the caller adds its values and serialises it)."""
+        result = self.sensor.tick(now_ns)
+        payloads: list[tuple[str, bytes]] = []
+        if result.heading is not None:
+            config = self.config
+            payloads = heading_payloads(result.heading, config.frame_id, config.publish_true_heading)
+        status = None
+        if result.status is not None:
+            status = self.last_status_message = diagnostics_message(result.status)
+        return payloads, status
+
+
+def _reason(source: str, error: Exception) -> str:
+    if isinstance(error, CdrError):
+        return f"does not decode as {MESSAGE_TYPES[source]}: {error}"
+    return str(error)

@@ -1,0 +1,200 @@
+"""The struct-based CDR codec (rosmsg/cdr.py) against two independent serialisers: rclpy's (the one the
+node's publishers use) and rosbags' (which also writes big-endian CDR), both ways, over random values
+and every frame_id length modulo 8 (the alignment of the doubles after the header)."""
+
+import math
+import os
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_DOMAIN_ID"] = "21"
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from gyrocompass_sim.bag.bagio import ros_typestore  # noqa: E402
+from gyrocompass_sim.core import resolve  # noqa: E402
+from gyrocompass_sim.rosmsg import cdr  # noqa: E402
+from gyrocompass_sim.rosmsg.contract import (  # noqa: E402
+    deviation_message,
+    fix_message,
+    heading_messages,
+    heading_payloads,
+    imu_bytes,
+    imu_message,
+    odom_message,
+    parse_fix,
+    parse_fix_bytes,
+    parse_odom,
+    parse_odom_bytes,
+    parse_vel,
+    parse_vel_bytes,
+    vel_message,
+)
+from gyrocompass_sim.sensor.compass import HeadingOutput  # noqa: E402
+from gyrocompass_sim.sensor.samples import NS  # noqa: E402
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+angles = st.floats(-10.0, 10.0)
+frames = st.text(alphabet="abcdefgh_/", min_size=0, max_size=17)
+stamps = st.integers(0, 2**31 * NS - 1)
+_LE = b"\x00\x01\x00\x00"
+
+
+def _fields(msg) -> list:
+    """Every field of an Imu, flattened (the comparison of two decodings)."""
+    return [
+        msg.header.stamp.sec,
+        msg.header.stamp.nanosec,
+        msg.header.frame_id,
+        msg.orientation.x,
+        msg.orientation.y,
+        msg.orientation.z,
+        msg.orientation.w,
+        *msg.orientation_covariance,
+        msg.angular_velocity.x,
+        msg.angular_velocity.y,
+        msg.angular_velocity.z,
+        *msg.angular_velocity_covariance,
+        msg.linear_acceleration.x,
+        msg.linear_acceleration.y,
+        msg.linear_acceleration.z,
+        *msg.linear_acceleration_covariance,
+    ]
+
+
+@settings(max_examples=200, deadline=None)
+@given(stamps, frames, angles, finite, st.floats(0.0, 1e6))
+def test_imu_bytes_decode_like_the_message(stamp, frame, heading, rate, variance):
+    data = imu_bytes(stamp, frame, heading, rate, variance)
+    reference = serialize_message(imu_message(stamp, frame, heading, rate, variance))
+    assert len(data) == len(reference)
+    assert _fields(deserialize_message(data, Imu)) == _fields(
+        imu_message(stamp, frame, heading, rate, variance)
+    )
+
+
+@settings(max_examples=100, deadline=None)
+@given(stamps, frames, finite, finite, finite)
+def test_vector3_stamped_against_rclpy(stamp, frame, x, y, z):
+    from geometry_msgs.msg import Vector3Stamped
+
+    data = cdr.encode_vector3_stamped(stamp, frame, x, y, z)
+    msg = deserialize_message(data, Vector3Stamped)
+    assert (msg.header.stamp.sec * NS + msg.header.stamp.nanosec, msg.header.frame_id) == (stamp, frame)
+    assert (msg.vector.x, msg.vector.y, msg.vector.z) == (x, y, z)
+    assert len(data) == len(serialize_message(deviation_message(stamp, frame, x, y, z)))
+
+
+@settings(max_examples=200, deadline=None)
+@given(stamps, frames, st.floats(-1.5, 1.5), st.integers(-1, 2))
+def test_navsatfix_decodes_like_rclpy(stamp, frame, latitude, status):
+    msg = fix_message(stamp, latitude, 0.3, status=status, frame_id=frame)
+    assert cdr.decode_navsatfix(serialize_message(msg)) == (stamp, msg.latitude, status)
+
+
+@settings(max_examples=200, deadline=None)
+@given(stamps, frames, finite, finite)
+def test_twist_stamped_decodes_like_rclpy(stamp, frame, v_east, v_north):
+    data = serialize_message(vel_message(stamp, v_east, v_north, frame_id=frame))
+    assert cdr.decode_twist_stamped(data) == (stamp, v_east, v_north)
+
+
+@settings(max_examples=200, deadline=None)
+@given(stamps, frames, frames, angles, st.floats(-30, 30), st.floats(-30, 30), st.floats(-1, 1))
+def test_odometry_decodes_like_rclpy(stamp, frame, child, heading, v_east, v_north, rate):
+    msg = odom_message(stamp, heading, v_east, v_north, rate, 5.0, -7.0, frame_id=frame, child_frame_id=child)
+    q = msg.pose.pose.orientation
+    expected = (stamp, (q.x, q.y, q.z, q.w), msg.twist.twist.linear.x, msg.twist.twist.linear.y, -rate)
+    assert cdr.decode_odometry(serialize_message(msg)) == expected
+
+
+@pytest.mark.parametrize("little_endian", [True, False])
+def test_both_byte_orders_from_rosbags(little_endian):
+    """rosbags' serialiser (a third implementation) in both byte orders."""
+    store = ros_typestore()
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    Vector3 = store.types["geometry_msgs/msg/Vector3"]
+    Twist = store.types["geometry_msgs/msg/Twist"]
+    TwistStamped = store.types["geometry_msgs/msg/TwistStamped"]
+    NavSatFix = store.types["sensor_msgs/msg/NavSatFix"]
+    NavSatStatus = store.types["sensor_msgs/msg/NavSatStatus"]
+    import numpy as np
+
+    header = Header(stamp=Time(sec=12, nanosec=345), frame_id="gps_link")
+    twist = TwistStamped(
+        header=header,
+        twist=Twist(linear=Vector3(x=1.5, y=-2.25, z=0.0), angular=Vector3(x=0.0, y=0.0, z=0.0)),
+    )
+    data = store.serialize_cdr(twist, "geometry_msgs/msg/TwistStamped", little_endian=little_endian)
+    assert cdr.decode_twist_stamped(bytes(data)) == (12 * NS + 345, 1.5, -2.25)
+    fix = NavSatFix(
+        header=header,
+        status=NavSatStatus(status=2, service=1),
+        latitude=61.25,
+        longitude=5.0,
+        altitude=3.0,
+        position_covariance=np.zeros(9),
+        position_covariance_type=0,
+    )
+    data = store.serialize_cdr(fix, "sensor_msgs/msg/NavSatFix", little_endian=little_endian)
+    assert cdr.decode_navsatfix(bytes(data)) == (12 * NS + 345, 61.25, 2)
+
+
+def test_parsers_from_bytes_give_the_same_samples():
+    params = resolve("roitenberg1964", math.radians(60.0))
+    fix = fix_message(5 * NS + 7, math.radians(60.0), frame_id="g")
+    vel = vel_message(5 * NS + 9, 3.0, -4.0)
+    odom = odom_message(5 * NS + 11, 1.0, 3.0, -4.0, 0.01)
+    receive = 6 * NS
+    assert parse_fix_bytes(serialize_message(fix), receive, params) == parse_fix(fix, receive, params)
+    assert parse_vel_bytes(serialize_message(vel), receive) == parse_vel(vel, receive)
+    for frame in ("body", "world"):
+        assert parse_odom_bytes(serialize_message(odom), receive, frame) == parse_odom(odom, receive, frame)
+
+
+def test_heading_payloads_are_the_heading_messages():
+    out = HeadingOutput(
+        stamp_ns=3 * NS + 1, heading=5.5, rate_of_turn=0.01, true_heading=5.49, true_rate=0.011,
+        variance=2e-6, valid=True, alpha=0.01, beta=1e-5, gamma=2e-5, delta=0.1, alpha_star=0.009,
+        delta_star=0.1, x1=0.001, total_deviation=0.01, correction=0.0, latitude=1.0, state="settled",
+        supported=True, state_time_ns=NS,
+    )  # fmt: skip
+    for publish_true in (False, True):
+        payloads = heading_payloads(out, "gyro", publish_true)
+        messages = heading_messages(out, "gyro", publish_true)
+        assert [topic for topic, _ in payloads] == [topic for topic, _ in messages]
+        for (_, data), (_, msg) in zip(payloads, messages, strict=True):
+            assert deserialize_message(data, type(msg)) == msg
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"",
+        b"\x00\x01",
+        b"\x07\x01\x00\x00" + bytes(60),
+        b"\x00\x01\x00\x00" + bytes(6),
+        b"\x00\x01\x00\x00" + bytes(11),
+    ],
+)
+def test_malformed_bytes_raise_cdr_error(data):
+    for decode in (cdr.decode_navsatfix, cdr.decode_twist_stamped, cdr.decode_odometry):
+        with pytest.raises(cdr.CdrError):
+            decode(data)
+
+
+def test_truncated_messages_raise_cdr_error():
+    full = serialize_message(odom_message(NS, 1.0, 2.0, 3.0))
+    for size in (8, 20, len(full) // 2, len(full) - 8):
+        with pytest.raises(cdr.CdrError):
+            cdr.decode_odometry(full[:size])
+    fix = serialize_message(fix_message(NS, 1.0))
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_navsatfix(fix[:30])
