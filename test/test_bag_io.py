@@ -381,3 +381,50 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["record", str(tmp_path / "new"), "--topics", "fix:no_such_msgs/msg/X"]) == 2
     assert "not available" in capsys.readouterr().err
     assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_lean_append_writes_what_rosbags_writer_writes(tmp_path, compression):
+    """BagWriter appends Message records itself (one struct.pack); rosbags' own Writer.write is the
+    reference: the same messages, channels, log times and summary statistics, read back by the
+    independent ``mcap`` reader, over several chunks (a 1 MiB chunk closes itself)."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from gyrocompass_sim.bag.bagio import ros_typestore
+
+    messages = [
+        ("/fix" if i % 3 else "/heading/deviation", 1_000 + 37 * i, bytes([i % 251]) * (i % 900 + 1))
+        for i in range(6000)
+    ]
+    types = {"/fix": "sensor_msgs/msg/NavSatFix", "/heading/deviation": "geometry_msgs/msg/Vector3Stamped"}
+    ours = tmp_path / "ours"
+    with BagWriter(ours, compression=compression) as bag:
+        for topic, msgtype in types.items():
+            bag.add_topic(topic, msgtype)
+        for topic, stamp, data in messages:
+            bag.write(topic, stamp, data)
+    reference = tmp_path / "reference"
+    writer = Writer(reference, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    connections = {
+        topic: writer.add_connection(topic, msgtype, typestore=ros_typestore())
+        for topic, msgtype in types.items()
+    }
+    for topic, stamp, data in messages:
+        writer.write(connections[topic], stamp, data)
+    writer.close()
+
+    def content(folder: Path):
+        (mcap,) = folder.glob("*.mcap")
+        with mcap.open("rb") as stream:
+            reader = make_reader(stream)
+            stats = reader.get_summary().statistics
+            rows = [(c.topic, m.log_time, m.publish_time, m.data) for _, c, m in reader.iter_messages()]
+        return rows, stats.message_count, dict(stats.channel_message_counts), stats.message_start_time
+
+    rows, count, per_channel, start = content(ours)
+    assert (rows, count, per_channel, start) == content(reference)
+    assert rows == [(topic, stamp, stamp, data) for topic, stamp, data in messages]
+    mine, theirs = bag_info(ours), bag_info(reference)  # metadata.yaml
+    assert (mine.start_ns, mine.end_ns, mine.message_count) == (theirs.start_ns, theirs.end_ns, 6000)

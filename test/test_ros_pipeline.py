@@ -808,7 +808,7 @@ def test_velocity_fit_normal_equations_equal_numpy_lstsq():
     it fits: irregular stamps, at least order + 2 samples spanning at least a quarter window."""
     import collections
 
-    from gyrocompass_sim.sensor.accel import _fit
+    from gyrocompass_sim.sensor.accel import _moments, _solve
 
     rng = np.random.default_rng(3)
     worst = 0.0
@@ -823,6 +823,45 @@ def test_velocity_fit_normal_equations_equal_numpy_lstsq():
             x = (t - centre) / NS / scale
             coef, *_ = np.linalg.lstsq(np.vander(x, order + 1, increasing=True), v, rcond=None)
             expected = np.array([coef[0, 0], coef[0, 1], coef[1, 0] / scale, coef[1, 1] / scale])
-            got = np.array(_fit(samples, 0, len(samples), centre, scale, order))
+            got = np.array(_solve(_moments(samples, 0, len(samples), centre, scale), scale, order))
             worst = max(worst, float(np.max(np.abs(got - expected) / (1.0 + np.abs(expected)))))
+    assert worst < 1e-10
+
+
+def test_running_sums_fit_equals_numpy_lstsq_along_a_stream():
+    """The O(1) fits from running sums (shifted from their origin by the binomial theorem, restarted as the
+    stream moves on) against numpy's least squares of the same window: 10 Hz velocities of a turn with
+    noise, 20 min long (many restarts of the sums), fitted at the centre of every window, as the sensor does."""
+    import collections
+
+    from gyrocompass_sim.sensor.accel import _PrefixSums, _solve
+
+    rng = np.random.default_rng(5)
+    scale = 2.0
+    sums = _PrefixSums(scale)
+    samples: collections.deque = collections.deque()
+    worst, fitted, t0 = 0.0, 0, 1_700_000_000 * NS  # a wall-clock-sized stamp: the origin's cancellation
+    for k in range(12000):
+        t = t0 + k * NS // 10 + int(rng.integers(-20, 20)) * 1_000_000
+        samples.append((t, 8.0 * math.cos(k / 600) + rng.normal(0, 0.05), 8.0 * math.sin(k / 600)))
+        sums.append(samples)
+        if len(samples) > 80:
+            samples.popleft()
+            sums.removed += 1
+        if len(samples) < 41 or k % 7:
+            continue
+        first, last = len(samples) - 41, len(samples)
+        centre = samples[first + 20][0] + int(rng.integers(-NS // 20, NS // 20))
+        moments = sums.moments(first, last, centre)
+        assert moments is not None  # the running sums cover the recent windows
+        stamps = np.array([samples[i][0] for i in range(first, last)])
+        v = np.array([samples[i][1:] for i in range(first, last)])
+        x = (stamps - centre) / NS / scale
+        for order in (1, 2):
+            coef, *_ = np.linalg.lstsq(np.vander(x, order + 1, increasing=True), v, rcond=None)
+            expected = np.array([coef[0, 0], coef[0, 1], coef[1, 0] / scale, coef[1, 1] / scale])
+            got = np.array(_solve(moments, scale, order))
+            worst = max(worst, float(np.max(np.abs(got - expected) / (1.0 + np.abs(expected)))))
+        fitted += 1
+    assert fitted > 1500
     assert worst < 1e-10

@@ -31,6 +31,7 @@ import importlib
 import logging
 import os
 import shutil
+import struct
 import tempfile
 import time
 from collections.abc import Iterable, Iterator, Sequence
@@ -375,32 +376,43 @@ class BagWriter:
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Append one CDR-serialised message of an added topic at ``timestamp_ns`` (ns)."""
         writer = self._require_open()
-        topic = fully_qualified(topic)
         connection = self._connections.get(topic)
         if connection is None:
-            raise BagError(f"{self.path}: topic {topic!r} was not added (add_topic first)")
-        if timestamp_ns < 0:
-            raise BagError(f"{self.path}: negative timestamp {timestamp_ns} ns on {topic!r}")
-        assert self._storage is not None
-        if self._file_count and self.splitting and self._split_due(int(timestamp_ns)):
+            connection = self._connections.get(fully_qualified(topic))
+            if connection is None:
+                raise BagError(
+                    f"{self.path}: topic {fully_qualified(topic)!r} was not added (add_topic first)"
+                )
+        stamp = int(timestamp_ns)
+        if stamp < 0:
+            raise BagError(f"{self.path}: negative timestamp {timestamp_ns} ns on {connection.topic!r}")
+        storage = self._storage
+        assert storage is not None
+        if self._file_count and self.splitting and self._split_due(stamp):
             self._split()
-        if self._file_start is None:
-            self._file_start = int(timestamp_ns)
-        self._file_start = min(self._file_start, int(timestamp_ns))
-        self._file_end = max(self._file_end, int(timestamp_ns))
+            storage = self._storage
+            assert storage is not None
+        if self._file_start is None or stamp < self._file_start:
+            self._file_start = stamp
+        if stamp > self._file_end:
+            self._file_end = stamp
         self._file_count += 1
         if not self._chunk_started:
             self._chunk_started = time.monotonic()
-        writer.write(connection, int(timestamp_ns), data)
-        self._counts[topic] += 1
+        _append_message(storage, connection.id, stamp, data)  # what rosbags' Writer.write does, leaner
+        writer.counts[connection.id] += 1  # and the rest of rosbags' Writer.write
+        if stamp < writer.min_timestamp:
+            writer.min_timestamp = stamp
+        if stamp > writer.max_timestamp:
+            writer.max_timestamp = stamp
+        self._counts[connection.topic] += 1
         self._unflushed += 1
-        storage = self._storage
         if (
             storage.chunk.bio.tell() >= self.chunk_size
             or time.monotonic() - self._chunk_started >= self.chunk_interval
         ):
             self.flush()
-        elif len(storage.chunks) != self._chunks_seen:  # rosbags closed a chunk by itself (huge message)
+        elif len(storage.chunks) != self._chunks_seen:  # the chunk closed itself (1 MiB)
             self._flush_file()
 
     def write_message(self, topic: str, timestamp_ns: int, msg: Any) -> None:
@@ -491,6 +503,33 @@ class BagWriter:
             state = "closed" if self._closed else "not opened (use 'with BagWriter(path) as bag:')"
             raise BagError(f"{self.path}: writer {state}")
         return self._writer
+
+
+_MESSAGE_RECORD = struct.Struct("<BQHIQQ")
+"""An MCAP Message record's opcode (0x05), length, channel id, sequence, log time and publish time."""
+_CHUNK_LIMIT = 2**20
+"""rosbags' McapWriter closes a chunk beyond this many bytes (rosbags==0.11.9)."""
+
+
+def _append_message(storage: McapWriter, channel: int, stamp: int, data: bytes | memoryview) -> None:
+    """Append one Message record to the open chunk of rosbags' McapWriter, with the bookkeeping its
+    ``write`` does (the same bytes; one ``struct.pack`` instead of a dozen calls per message)."""
+    chunk = storage.chunk
+    if stamp < storage.message_start_time:
+        storage.message_start_time = stamp
+    if stamp > storage.message_end_time:
+        storage.message_end_time = stamp
+    storage.channel_stats[channel] += 1
+    if stamp < chunk.message_start_time:
+        chunk.message_start_time = stamp
+    if stamp > chunk.message_end_time:
+        chunk.message_end_time = stamp
+    bio = chunk.bio
+    chunk.msgs[channel].append((stamp, bio.tell()))
+    bio.write(_MESSAGE_RECORD.pack(0x05, 22 + len(data), channel, 0, stamp, stamp))
+    bio.write(data)
+    if bio.tell() > _CHUNK_LIMIT:
+        storage.close_chunk()
 
 
 def _qos_text(qos: Sequence[Qos]) -> str:

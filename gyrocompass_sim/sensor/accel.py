@@ -94,6 +94,7 @@ class AccelerationEstimator:
         self.max_samples = int(max_samples)
         self._samples: deque[tuple[int, float, float]] = deque()
         self._cache: dict[int, VelocityEstimate] = {}
+        self._sums = _PrefixSums(self.window_s / 2)
         self.resets = 0
         self.dropped = 0
 
@@ -101,6 +102,7 @@ class AccelerationEstimator:
         """Forget all samples (after a backward jump of time)."""
         self._samples.clear()
         self._cache.clear()
+        self._sums.clear()
 
     @property
     def oldest_ns(self) -> int | None:
@@ -141,6 +143,7 @@ class AccelerationEstimator:
             newest = self._samples[-1][0]
             if stamp_ns == newest:
                 self._samples[-1] = (stamp_ns, float(v_east), float(v_north))
+                self._sums.replace_last(self._samples)
                 return "duplicate"
             if stamp_ns < newest:
                 if newest - stamp_ns <= self.jump_back_s * NS:
@@ -150,9 +153,11 @@ class AccelerationEstimator:
                 self.resets += 1
                 outcome = "reset"
         self._samples.append((int(stamp_ns), float(v_east), float(v_north)))
+        self._sums.append(self._samples)
         oldest_allowed = stamp_ns - int(self.keep_s * NS)
         while self._samples[0][0] < oldest_allowed or len(self._samples) > self.max_samples:
             self._samples.popleft()
+            self._sums.removed += 1
         return outcome
 
     def estimate_at(self, stamp_ns: int) -> VelocityEstimate | None:
@@ -190,7 +195,10 @@ class AccelerationEstimator:
             nearest = min(candidates, key=lambda s: abs(s[0] - stamp_ns))
             return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
         scale = self.window_s / 2
-        ve, vn, ae, an = _fit(self._samples, first, last, centre, scale, self.order)
+        moments = self._sums.moments(first, last, centre)
+        if moments is None:  # samples older than the running sums cover: summed here
+            moments = _moments(self._samples, first, last, centre, scale)
+        ve, vn, ae, an = _solve(moments, scale, self.order)
         if not centred:
             ahead = (stamp_ns - newest) / NS
             ve, vn = ve + ae * ahead, vn + an * ahead
@@ -201,12 +209,14 @@ def _stamp(sample: tuple[int, float, float]) -> int:
     return sample[0]
 
 
-def _fit(
-    samples: deque[tuple[int, float, float]], first: int, last: int, centre: int, scale: float, order: int
-) -> tuple[float, float, float, float]:
-    """Least-squares polynomial (order 1 or 2) through samples[first:last] in x = (t − centre)/scale:
-    the value and the derivative [per s] at x = 0 of v_E and v_N, from the normal equations (x lies in
-    [−2, 1], so they are well conditioned; no array is built: a few hundred flops per fit)."""
+Moments = tuple[float, float, float, float, float, float, float, float, float, float, float]
+"""Σx⁰..Σx⁴, Σv_E·x⁰..², Σv_N·x⁰..² over the samples of a fit, in x = (t − centre)/scale."""
+
+
+def _moments(
+    samples: deque[tuple[int, float, float]], first: int, last: int, centre: int, scale: float
+) -> Moments:
+    """The moments of samples[first:last] about ``centre``, summed directly."""
     s0 = s1 = s2 = s3 = s4 = 0.0
     e0 = e1 = e2 = n0 = n1 = n2 = 0.0
     k = 1.0 / (NS * scale)
@@ -225,6 +235,98 @@ def _fit(
         n0 += vn
         n1 += x * vn
         n2 += x2 * vn
+    return s0, s1, s2, s3, s4, e0, e1, e2, n0, n1, n2
+
+
+class _PrefixSums:
+    """Running sums of the moments about a fixed origin, so that a fit costs O(1) instead of O(samples).
+
+    Entry j holds the sums over the samples [start, start + j) (absolute indices: samples ever added
+    since the last clear, counting those dropped at the left) in τ = (t − origin)/scale. A fit's moments
+    about its centre c are the difference of two entries shifted by d = (c − origin)/scale with the
+    binomial theorem: Σ(τ − d)^k = Σ_j C(k, j) (−d)^(k−j) Στ^j. The sums restart near the newest
+    sample once it is more than :data:`REBASE_SCALES` scales past the origin, which keeps |τ|, |d| below
+    that and the cancellation of the shift at ~1e-12 relative; a fit reaching before the start is summed
+    directly (a tick far behind the newest sample)."""
+
+    REBASE_SCALES = 8.0
+
+    def __init__(self, scale: float) -> None:
+        self.scale = float(scale)
+        self._k = 1.0 / (NS * self.scale)
+        self.clear()
+
+    def clear(self) -> None:
+        self.removed = 0  # samples dropped at the left since the clear
+        self._start = 0  # absolute index of the first sample summed
+        self._origin: int | None = None
+        self._entries: list[Moments] = []
+
+    def _terms(self, sample: tuple[int, float, float]) -> Moments:
+        assert self._origin is not None
+        t, ve, vn = sample
+        x = (t - self._origin) * self._k
+        x2 = x * x
+        return 1.0, x, x2, x2 * x, x2 * x2, ve, x * ve, x2 * ve, vn, x * vn, x2 * vn
+
+    def _push(self, sample: tuple[int, float, float]) -> None:
+        last = self._entries[-1]
+        terms = self._terms(sample)
+        self._entries.append(tuple([a + b for a, b in zip(last, terms, strict=True)]))  # type: ignore[arg-type]
+
+    def _rebase(self, samples: deque[tuple[int, float, float]]) -> None:
+        """Restart the sums at the samples of the last REBASE_SCALES/2 scales before the newest."""
+        newest = samples[-1][0]
+        back = newest - int(self.REBASE_SCALES / 2 * self.scale * NS)
+        first = bisect.bisect_left(samples, back, key=_stamp)
+        self._start = self.removed + first
+        self._origin = samples[first][0]
+        self._entries = [(0.0,) * 11]  # type: ignore[list-item]
+        for i in range(first, len(samples)):
+            self._push(samples[i])
+
+    def append(self, samples: deque[tuple[int, float, float]]) -> None:
+        """Take the sample just appended to ``samples``."""
+        newest = samples[-1][0]
+        if self._origin is None or (newest - self._origin) * self._k > self.REBASE_SCALES:
+            self._rebase(samples)
+        else:
+            self._push(samples[-1])
+
+    def replace_last(self, samples: deque[tuple[int, float, float]]) -> None:
+        """The newest sample was replaced (a duplicate stamp)."""
+        if len(self._entries) > 1 and self._start + len(self._entries) - 1 == self.removed + len(samples):
+            self._entries.pop()
+            self._push(samples[-1])
+        else:
+            self._rebase(samples)
+
+    def moments(self, first: int, last: int, centre: int) -> Moments | None:
+        """The moments of samples[first:last] (indices into the deque) about ``centre``, or None when
+        the sums do not cover them."""
+        a, b = self.removed + first - self._start, self.removed + last - self._start
+        if self._origin is None or a < 0 or b >= len(self._entries):
+            return None
+        hi, lo = self._entries[b], self._entries[a]
+        s0, t1, t2, t3, t4 = hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3], hi[4] - lo[4]
+        e0, f1, f2 = hi[5] - lo[5], hi[6] - lo[6], hi[7] - lo[7]
+        n0, g1, g2 = hi[8] - lo[8], hi[9] - lo[9], hi[10] - lo[10]
+        d = (centre - self._origin) * self._k  # x = τ − d
+        d2 = d * d
+        s1 = t1 - d * s0
+        s2 = t2 - 2.0 * d * t1 + d2 * s0
+        s3 = t3 - 3.0 * d * t2 + 3.0 * d2 * t1 - d2 * d * s0
+        s4 = t4 - 4.0 * d * t3 + 6.0 * d2 * t2 - 4.0 * d2 * d * t1 + d2 * d2 * s0
+        e1, e2 = f1 - d * e0, f2 - 2.0 * d * f1 + d2 * e0
+        n1, n2 = g1 - d * n0, g2 - 2.0 * d * g1 + d2 * n0
+        return s0, s1, s2, s3, s4, e0, e1, e2, n0, n1, n2
+
+
+def _solve(moments: Moments, scale: float, order: int) -> tuple[float, float, float, float]:
+    """Least-squares polynomial (order 1 or 2) from the moments in x = (t − centre)/scale: the value and
+    the derivative [per s] at x = 0 of v_E and v_N, from the normal equations (x lies in [−2, 1], so
+    they are well conditioned; no array is built: a few dozen flops per fit)."""
+    s0, s1, s2, s3, s4, e0, e1, e2, n0, n1, n2 = moments
     if order == 1:
         det = s0 * s2 - s1 * s1
         value_e, slope_e = (s2 * e0 - s1 * e1) / det, (s0 * e1 - s1 * e0) / det
