@@ -7,6 +7,7 @@ the current V and φ.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,12 +72,19 @@ def housing_equilibrium(speed: float, params: CompassParameters) -> float:
     return _decreasing_root(two_b * speed / r, kappa, eps)
 
 
+_EPS = sys.float_info.epsilon
+
+
 def _decreasing_root(a: float, kappa: float, eps: float) -> float:
     """The root of h(δ) = a sin(ε − δ)/cos δ − κ sin δ on [0, ε] (h(0) > 0 > h(ε), strictly decreasing):
-    Newton's method kept inside a shrinking bracket, to rounding. Pure Python, so that the equilibrium
-    does not need scipy.optimize (its import alone is ~0.5 s of a command's start-up)."""
+    Newton's method kept inside a shrinking bracket, to rounding, from the small-angle root
+    δ₀ = a sin ε/(κ + a cos ε) (tan δ ≈ sin δ ≈ δ; δ* is a few degrees, so a few steps do). Pure
+    Python, so that the equilibrium does not need scipy.optimize (its import alone is ~0.5 s of a
+    command's start-up)."""
     lo, hi = 0.0, eps
-    x = 0.5 * (lo + hi)
+    x = a * math.sin(eps) / (kappa + a * math.cos(eps))
+    if not lo < x < hi:
+        x = 0.5 * (lo + hi)
     for _ in range(200):
         s, c = math.sin(x), math.cos(x)
         se, ce = math.sin(eps - x), math.cos(eps - x)
@@ -92,9 +100,9 @@ def _decreasing_root(a: float, kappa: float, eps: float) -> float:
         new = x - step
         if not lo < new < hi:
             new = 0.5 * (lo + hi)  # Newton left the bracket: bisect
-        if new == x or hi - lo <= 2.0 * np.finfo(float).eps * max(abs(x), 1e-300):
+        if new == x or hi - lo <= 2.0 * _EPS * max(abs(x), 1e-300):
             return new
-        if abs(new - x) <= 2.0 * np.finfo(float).eps * abs(x):
+        if abs(new - x) <= 2.0 * _EPS * abs(x):
             return new
         x = new
     return x

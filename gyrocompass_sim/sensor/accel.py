@@ -93,6 +93,7 @@ class AccelerationEstimator:
         self.jump_back_s = check_range("jump_back_s", jump_back_s, 0.0, None, unit=" s")
         self.max_samples = int(max_samples)
         self._samples: deque[tuple[int, float, float]] = deque()
+        self._stamps: deque[int] = deque()  # the samples' stamps, for bisect without a key function
         self._cache: dict[int, VelocityEstimate] = {}
         self._sums = _PrefixSums(self.window_s / 2)
         self.resets = 0
@@ -101,6 +102,7 @@ class AccelerationEstimator:
     def reset(self) -> None:
         """Forget all samples (after a backward jump of time)."""
         self._samples.clear()
+        self._stamps.clear()
         self._cache.clear()
         self._sums.clear()
 
@@ -121,14 +123,14 @@ class AccelerationEstimator:
 
     def samples_after(self, stamp_ns: int) -> list[tuple[int, float, float]]:
         """The raw samples (stamp [ns], v_E, v_N [m/s]) with stamps after ``stamp_ns``, oldest first."""
-        first = bisect.bisect_right(self._samples, int(stamp_ns), key=_stamp)
+        first = bisect.bisect_right(self._stamps, int(stamp_ns))
         return [self._samples[i] for i in range(first, len(self._samples))]
 
     def samples_around(
         self, stamp_ns: int
     ) -> tuple[tuple[int, float, float], tuple[int, float, float]] | None:
         """The raw samples at or just before and just after ``stamp_ns`` (None outside the samples)."""
-        i = bisect.bisect_right(self._samples, int(stamp_ns), key=_stamp)
+        i = bisect.bisect_right(self._stamps, int(stamp_ns))
         if i == 0 or i >= len(self._samples):
             return None
         return self._samples[i - 1], self._samples[i]
@@ -153,10 +155,12 @@ class AccelerationEstimator:
                 self.resets += 1
                 outcome = "reset"
         self._samples.append((int(stamp_ns), float(v_east), float(v_north)))
+        self._stamps.append(int(stamp_ns))
         self._sums.append(self._samples)
         oldest_allowed = stamp_ns - int(self.keep_s * NS)
         while self._samples[0][0] < oldest_allowed or len(self._samples) > self.max_samples:
             self._samples.popleft()
+            self._stamps.popleft()
             self._sums.removed += 1
         return outcome
 
@@ -185,12 +189,12 @@ class AccelerationEstimator:
         centred = stamp_ns <= newest
         centre = stamp_ns if centred else newest
         low, high = (centre - half, centre + half) if centred else (newest - 2 * half, newest)
-        first = bisect.bisect_left(self._samples, low, key=_stamp)
-        last = bisect.bisect_right(self._samples, high, key=_stamp)
+        first = bisect.bisect_left(self._stamps, low)
+        last = bisect.bisect_right(self._stamps, high)
         n = last - first
         span = (self._samples[last - 1][0] - self._samples[first][0]) / NS if n else 0.0
         if n < self.order + 2 or span < 0.25 * self.window_s:
-            i = bisect.bisect_left(self._samples, stamp_ns, key=_stamp)
+            i = bisect.bisect_left(self._stamps, stamp_ns)
             candidates = [self._samples[j] for j in (i - 1, i) if 0 <= j < len(self._samples)]
             nearest = min(candidates, key=lambda s: abs(s[0] - stamp_ns))
             return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
