@@ -198,3 +198,49 @@ def test_truncated_messages_raise_cdr_error():
     fix = serialize_message(fix_message(NS, 1.0))
     with pytest.raises(cdr.CdrError):
         cdr.decode_navsatfix(fix[:30])
+
+
+texts = st.text(st.characters(blacklist_characters="\x00"), max_size=30)  # ROS strings end at a NUL
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    stamps,
+    st.lists(
+        st.tuples(
+            st.integers(0, 3),
+            texts,
+            texts,
+            texts,
+            st.lists(st.tuples(texts, texts), max_size=6),
+        ),
+        max_size=3,
+    ),
+)
+def test_diagnostic_array_against_rclpy(stamp, statuses):
+    """Strings of every length modulo 4 (the alignment of the next length), non-ASCII text included."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    msg = deserialize_message(cdr.encode_diagnostic_array(stamp, "", statuses), DiagnosticArray)
+    assert msg.header.stamp.sec * NS + msg.header.stamp.nanosec == stamp
+    got = [
+        (s.level[0], s.name, s.message, s.hardware_id, [(kv.key, kv.value) for kv in s.values])
+        for s in msg.status
+    ]
+    assert got == statuses
+
+
+def test_diagnostics_bytes_are_the_diagnostics_message():
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from gyrocompass_sim.rosmsg.contract import add_key_values, diagnostics_bytes, diagnostics_message
+    from gyrocompass_sim.rosmsg.pipeline import CompassPipeline
+
+    pipeline = CompassPipeline()
+    pipeline.on_fix(fix_message(NS, math.radians(60.0)), NS)
+    pipeline.on_vel(vel_message(NS, 3.0, 4.0), NS)
+    status = pipeline.sensor.status(2 * NS)
+    extra = {"node_ticks": "17", "bag_path": "/tmp/ä"}
+    expected = diagnostics_message(status)
+    add_key_values(expected, extra)
+    assert deserialize_message(diagnostics_bytes(status, extra), DiagnosticArray) == expected

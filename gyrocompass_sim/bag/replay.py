@@ -29,6 +29,7 @@ from ..rosmsg.contract import (
     TOPIC_FIX,
     TOPIC_ODOM,
     TOPIC_VEL,
+    diagnostics_bytes,
 )
 from ..rosmsg.pipeline import CompassPipeline
 from ..sensor.config import PipelineConfig
@@ -119,7 +120,7 @@ def replay(
                     or tick_ns - last_diagnostics >= diagnostics_period_ns
                 ):
                     last_diagnostics = tick_ns
-                    writer.write_message(TOPIC_DIAGNOSTICS, tick_ns, status)
+                    writer.write(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status))
                     outputs += 1
 
         for message in itertools.chain([first], messages):

@@ -22,6 +22,7 @@ __all__ = [
     "decode_navsatfix",
     "decode_odometry",
     "decode_twist_stamped",
+    "encode_diagnostic_array",
     "encode_imu",
     "encode_vector3_stamped",
 ]
@@ -161,3 +162,40 @@ def encode_imu(
 def encode_vector3_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: float) -> bytes:
     """A serialised geometry_msgs/Vector3Stamped."""
     return _header_bytes(stamp_ns, frame_id) + _VECTOR3.pack(x, y, z)
+
+
+def _string(out: bytearray, text: str) -> None:
+    """Append a CDR string (uint32 length with the NUL, aligned to 4 from the end of the header); a NUL
+    inside the text would end it for every C reader, so NULs are dropped."""
+    out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
+    data = text.encode("utf-8").replace(b"\x00", b"")
+    out.extend(_LENGTH["<"].pack(len(data) + 1))
+    out.extend(data)
+    out.append(0)
+
+
+def encode_diagnostic_array(
+    stamp_ns: int,
+    frame_id: str,
+    statuses: list[tuple[int | bytes, str, str, str, list[tuple[str, str]]]],
+) -> bytes:
+    """A serialised diagnostic_msgs/DiagnosticArray of ``(level, name, message, hardware_id,
+    [(key, value), ...])`` statuses (level: 0 OK, 1 WARN, 2 ERROR, 3 STALE, as an int or one byte,
+    the type rclpy gives DiagnosticStatus.OK and the others)."""
+    stamp_ns = max(0, int(stamp_ns))
+    out = bytearray(_HEADER_LE)
+    out.extend(struct.pack("<iI", stamp_ns // NS, stamp_ns % NS))
+    _string(out, frame_id)
+    out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
+    out.extend(_LENGTH["<"].pack(len(statuses)))
+    for level, name, message, hardware_id, values in statuses:
+        out.append(level[0] if isinstance(level, bytes) else level & 0xFF)
+        _string(out, name)
+        _string(out, message)
+        _string(out, hardware_id)
+        out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
+        out.extend(_LENGTH["<"].pack(len(values)))
+        for key, value in values:
+            _string(out, key)
+            _string(out, value)
+    return bytes(out)

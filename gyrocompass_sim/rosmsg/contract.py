@@ -520,6 +520,22 @@ def diagnostics_message(status: SensorStatus) -> DiagnosticArray:
     return array
 
 
+def diagnostics_bytes(status: SensorStatus, extra: Mapping[str, str] | None = None) -> bytes:
+    """:func:`diagnostics_message` serialised (with ``extra`` values appended, as :func:`add_key_values`),
+    built without message objects."""
+    values = list(sensor_key_values(status).items())
+    if extra:
+        values.extend(extra.items())
+    entry = (
+        DIAGNOSTIC_LEVELS[status.level],
+        f"{status.name}: gyrocompass",
+        status.message,
+        f"gyrocompass_sim/{status.compass}",
+        values,
+    )
+    return cdr.encode_diagnostic_array(status.stamp_ns, "", [entry])
+
+
 def add_key_values(array: DiagnosticArray, values: Mapping[str, str]) -> None:
     """Append values (e.g. :func:`node_key_values`) to the gyrocompass status of a DiagnosticArray."""
     array.status[0].values.extend(KeyValue(key=k, value=v) for k, v in values.items())

@@ -27,7 +27,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import NavSatFix
 
 from ..core import CompassParameters
-from ..sensor.compass import CompassSensor, HeadingOutput
+from ..sensor.compass import CompassSensor, HeadingOutput, SensorStatus
 from ..sensor.config import PipelineConfig
 from ..sensor.samples import INPUT_FIX, INPUT_ODOM, INPUT_VEL, InputRejected
 from .cdr import CdrError
@@ -166,18 +166,16 @@ class CompassPipeline:
             out.append((TOPIC_DIAGNOSTICS, self.last_status_message))
         return out
 
-    def tick_payloads(self, now_ns: int) -> tuple[list[tuple[str, bytes]], DiagnosticArray | None]:
-        """:meth:`tick` with the heading outputs serialised: ``(topic, CDR bytes)`` pairs, and the
-        diagnostics message when it is due (once a second; the caller adds its values and serialises it)."""
+    def tick_payloads(self, now_ns: int) -> tuple[list[tuple[str, bytes]], SensorStatus | None]:
+        """:meth:`tick` with the heading outputs serialised: ``(topic, CDR bytes)`` pairs, and the sensor
+        status when diagnostics are due (once a second; serialise it with
+        :func:`~.contract.diagnostics_bytes`, with the caller's own values)."""
         result = self.sensor.tick(now_ns)
         payloads: list[tuple[str, bytes]] = []
         if result.heading is not None:
             config = self.config
             payloads = heading_payloads(result.heading, config.frame_id, config.publish_true_heading)
-        status = None
-        if result.status is not None:
-            status = self.last_status_message = diagnostics_message(result.status)
-        return payloads, status
+        return payloads, result.status
 
 
 def _reason(source: str, error: Exception) -> str:
