@@ -831,7 +831,8 @@ def test_velocity_fit_normal_equations_equal_numpy_lstsq():
 def test_running_sums_fit_equals_numpy_lstsq_along_a_stream():
     """The O(1) fits from running sums (shifted from their origin by the binomial theorem, restarted as the
     stream moves on) against numpy's least squares of the same window: 10 Hz velocities of a turn with
-    noise, 20 min long (many restarts of the sums), fitted at the centre of every window, as the sensor does."""
+    noise, 20 min long (many restarts of the sums), fitted at the centre of every window as the sensor
+    does."""
     import collections
 
     from gyrocompass_sim.sensor.accel import _PrefixSums, _solve

@@ -285,7 +285,7 @@ class _PrefixSums:
         first = bisect.bisect_left(samples, back, key=_stamp)
         self._start = self.removed + first
         self._origin = samples[first][0]
-        self._entries = [(0.0,) * 11]  # type: ignore[list-item]
+        self._entries = [(0.0,) * 11]
         for i in range(first, len(samples)):
             self._push(samples[i])
 
