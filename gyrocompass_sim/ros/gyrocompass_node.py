@@ -62,6 +62,7 @@ from ..rosmsg.contract import (
     TOPIC_TRUE,
     TOPIC_VEL,
     add_key_values,
+    diagnostics_bytes,
     msgtype,
     node_key_values,
 )
@@ -224,14 +225,17 @@ class GyrocompassNode(Node):
         if old is None or old.velocity_source != config.velocity_source:
             for sub in self._subscriptions_in:
                 self.destroy_subscription(sub)
-            self._subscriptions_in = [self.create_subscription(NavSatFix, TOPIC_FIX, self._on_fix, INPUT_QOS)]
+            # raw: the callbacks get the CDR bytes, decoded by rosmsg.cdr without message objects
+            self._subscriptions_in = [
+                self.create_subscription(NavSatFix, TOPIC_FIX, self._on_fix, INPUT_QOS, raw=True)
+            ]
             if config.velocity_source == INPUT_VEL:
                 self._subscriptions_in.append(
-                    self.create_subscription(TwistStamped, TOPIC_VEL, self._on_vel, INPUT_QOS)
+                    self.create_subscription(TwistStamped, TOPIC_VEL, self._on_vel, INPUT_QOS, raw=True)
                 )
             else:
                 self._subscriptions_in.append(
-                    self.create_subscription(Odometry, TOPIC_ODOM, self._on_odom, INPUT_QOS)
+                    self.create_subscription(Odometry, TOPIC_ODOM, self._on_odom, INPUT_QOS, raw=True)
                 )
         if config.publish_true_heading and TOPIC_TRUE not in self._output_pubs:
             self._output_pubs[TOPIC_TRUE] = self.create_publisher(MESSAGE_CLASSES[TOPIC_TRUE], TOPIC_TRUE, 10)
@@ -281,12 +285,16 @@ class GyrocompassNode(Node):
             self._bag.add_topic(name, msgtype(kind))
 
     def _record(self, topic: str, stamp_ns: int, msg: Any) -> None:
-        """Write one message to the bag; a failing bag is closed and reported, never a crash."""
+        """Write one message (serialised bytes, or a message object) to the bag; a failing bag is closed
+        and reported, never a crash."""
         if self._bag is None:
             return
 
         try:
-            self._bag.write_message(topic, stamp_ns, msg)
+            if isinstance(msg, bytes):
+                self._bag.write(topic, stamp_ns, msg)
+            else:
+                self._bag.write_message(topic, stamp_ns, msg)
         except Exception as error:  # noqa: BLE001 - a failing bag never stops the sensor
             self._bag_error = str(error)
             self.get_logger().error(f"bag recording stopped: {error}")
@@ -332,14 +340,27 @@ class GyrocompassNode(Node):
             self._record(sub.topic_name, now, msg)
         return now
 
-    def _on_fix(self, msg: NavSatFix) -> None:
-        self.pipeline.on_fix(msg, self._on_input(INPUT_FIX, msg))
+    def _on_fix(self, msg: bytes | NavSatFix) -> None:
+        """A fix as CDR bytes (the raw subscription) or a NavSatFix (tests calling the callback)."""
+        receive = self._on_input(INPUT_FIX, msg)
+        if isinstance(msg, bytes):
+            self.pipeline.on_fix_bytes(msg, receive)
+        else:
+            self.pipeline.on_fix(msg, receive)
 
-    def _on_vel(self, msg: TwistStamped) -> None:
-        self.pipeline.on_vel(msg, self._on_input(INPUT_VEL, msg))
+    def _on_vel(self, msg: bytes | TwistStamped) -> None:
+        receive = self._on_input(INPUT_VEL, msg)
+        if isinstance(msg, bytes):
+            self.pipeline.on_vel_bytes(msg, receive)
+        else:
+            self.pipeline.on_vel(msg, receive)
 
-    def _on_odom(self, msg: Odometry) -> None:
-        self.pipeline.on_odom(msg, self._on_input(INPUT_ODOM, msg))
+    def _on_odom(self, msg: bytes | Odometry) -> None:
+        receive = self._on_input(INPUT_ODOM, msg)
+        if isinstance(msg, bytes):
+            self.pipeline.on_odom_bytes(msg, receive)
+        else:
+            self.pipeline.on_odom(msg, receive)
 
     def _drain_inputs(self) -> int:
         """Take and handle every message already delivered to the input subscriptions; returns how many."""
@@ -393,21 +414,31 @@ class GyrocompassNode(Node):
             self._run_tick(tick_ns)
 
     def _run_tick(self, tick_ns: int) -> None:
-        """Tick the pipeline at ``tick_ns`` and publish (and record, logged at ``tick_ns``) its outputs."""
+        """Tick the pipeline at ``tick_ns`` and publish (and record, logged at ``tick_ns``) its outputs,
+        serialised (rosmsg.cdr: no message objects on the way)."""
         self._ticks += 1
-        for topic, message in self.pipeline.tick(tick_ns):
-            if topic == TOPIC_DIAGNOSTICS:
-                self._add_node_diagnostics(message)
-            publisher = self._output_pubs.get(topic)
-            if publisher is not None:
-                publisher.publish(message)
-                self._record(publisher.topic_name, tick_ns, message)
+        payloads, status = self.pipeline.tick_payloads(tick_ns)
+        for topic, data in payloads:
+            self._publish(topic, tick_ns, data)
+        if status is not None:  # after the headings: its counts include them
+            self._publish(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status, self._node_values()))
+
+    def _publish(self, topic: str, tick_ns: int, data: bytes) -> None:
+        publisher = self._output_pubs.get(topic)
+        if publisher is not None:
+            publisher.publish(data)
+            self._record(publisher.topic_name, tick_ns, data)
 
     def _add_node_diagnostics(self, array: DiagnosticArray) -> None:
+        """Append the node's own values (:func:`node_key_values`) to a diagnostics message."""
+        add_key_values(array, self._node_values())
+
+    def _node_values(self) -> dict[str, str]:
+        """The node's own diagnostics values (ticks, receipts, bag, NMEA)."""
         config = self.pipeline.config
         source = config.velocity_source
         bag, sender = self._bag, self._nmea
-        values = node_key_values(
+        values: dict[str, str] = node_key_values(
             source=source,
             ticks=self._ticks,
             late_ticks=self._late_ticks,
@@ -426,7 +457,7 @@ class GyrocompassNode(Node):
             nmea_sent=None if sender is None else sender.sent,
             nmea_errors=None if sender is None else sender.errors,
         )
-        add_key_values(array, values)
+        return values
 
     def _on_nmea(self) -> None:
         if self._nmea is None:
