@@ -1,9 +1,11 @@
 """Replay speed: simulated hours per wall second for a 6-hour recording at 10 Hz (issue 4).
 
 Writes the inputs of a 6 h leg sequence (fix + vel at 10 Hz; zig-zag legs at 15 m/s, 60°) once, then
-times ``replay`` through the compass pipeline at the node's default 10 Hz, and, as the baseline
-measured in the same run, a pass that only reads and deserialises the same bag (the I/O floor).
-Prints medians and writes bench/results_replay.json.
+times ``replay`` through the compass pipeline at the node's default 10 Hz, and, as the baselines
+measured in the same run, a pass that only reads and deserialises the same bag with rclpy (the I/O
+floor of a message-object pipeline), and one that reads it and decodes the fields the sensor takes
+with rosmsg.cdr (the floor of replay's own input path). Wall and CPU (process) time, medians.
+Prints them and writes bench/results_replay.json.
 
     .venv/bin/python bench/bench_replay.py [--hours 6] [--repeats 3]
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import time
@@ -20,6 +23,7 @@ from pathlib import Path
 from gyrocompass_sim.bag.bagio import deserialize, read_bag
 from gyrocompass_sim.bag.generate import write_inputs
 from gyrocompass_sim.bag.replay import replay
+from gyrocompass_sim.rosmsg import cdr
 from gyrocompass_sim.sensor.config import PipelineConfig
 
 
@@ -35,16 +39,25 @@ def main() -> None:
         start = time.perf_counter()
         count = write_inputs(inputs, {"scenario": "course-change", "start_time_s": 600.0}, duration, 10.0)
         write_s = time.perf_counter() - start
-        read_times, replay_times = [], []
+        read_times, decode_times, replay_times, replay_cpu = [], [], [], []
         for k in range(args.repeats):
             start = time.perf_counter()
             for message in read_bag(inputs):
                 deserialize(message)
             read_times.append(time.perf_counter() - start)
             start = time.perf_counter()
+            for message in read_bag(inputs):
+                if message.topic == "/fix":
+                    cdr.decode_navsatfix(message.data)
+                else:
+                    cdr.decode_twist_stamped(message.data)
+            decode_times.append(time.perf_counter() - start)
+            start, cpu = time.perf_counter(), time.process_time()
             stats = replay(inputs, Path(tmp) / f"out{k}", PipelineConfig())
             replay_times.append(time.perf_counter() - start)
+            replay_cpu.append(time.process_time() - cpu)
     replay_s, read_s = statistics.median(replay_times), statistics.median(read_times)
+    decode_s, cpu_s = statistics.median(decode_times), statistics.median(replay_cpu)
     report = {
         "recording_hours": args.hours,
         "input_messages": 2 * count,
@@ -53,8 +66,14 @@ def main() -> None:
         "replay_wall_s": replay_s,
         "replay_sim_hours_per_wall_s": args.hours / replay_s,
         "replay_speedup_vs_real_time": duration / replay_s,
+        "replay_cpu_s": cpu_s,
+        "replay_speedup_vs_real_time_cpu": duration / cpu_s,
+        "replay_us_per_tick": 1e6 * replay_s / stats.ticks,
         "baseline_read_deserialise_wall_s": read_s,
         "replay_over_baseline": replay_s / read_s,
+        "baseline_read_cdr_decode_wall_s": decode_s,
+        "replay_over_cdr_baseline": replay_s / decode_s,
+        "load_average_1min": os.getloadavg()[0],
     }
     print(json.dumps(report, indent=2))
     Path(args.output).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

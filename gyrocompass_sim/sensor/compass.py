@@ -1071,9 +1071,9 @@ class CompassSensor:
         """
         present, newest_clock = self._present_motion(motion, now, fresh)
         nodes: list[tuple[int, float, float]] = [(t, motion.v_east, motion.v_north)]
-        if newest_clock is not None:
+        min_gap = int(PREDICT_PIECE_S * NS)
+        if newest_clock is not None and now - t >= min_gap + min_gap // 2:  # else no sample can be a node
             offset = self._offset(self._vel_base)
-            min_gap = int(PREDICT_PIECE_S * NS)
             for stamp, v_east, v_north in self.estimator.samples_after(t - offset):
                 clock = stamp + offset
                 if clock > newest_clock:
@@ -1100,9 +1100,10 @@ class CompassSensor:
             frame = frame_of(piece, c)
             substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
             h = dt / substeps
+            half = 0.5 * h
             for _ in range(substeps):  # the midpoint rule: the compass modes are slow (15-103 min)
                 k = _rates(y, frame, c, dc, valve)
-                k = _rates([v + 0.5 * h * r for v, r in zip(y, k, strict=True)], frame, c, dc, valve)
+                k = _rates([v + half * r for v, r in zip(y, k, strict=True)], frame, c, dc, valve)
                 y = [v + h * r for v, r in zip(y, k, strict=True)]
         return tuple(y), present
 
