@@ -69,7 +69,14 @@ SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "rate_hz", 10.0, "output rate of heading, heading/deviation, heading/true [Hz]", 0.1, 200.0
     ),
-    ParameterSpec("max_step_s", 1.0, "largest RK4 substep of the integration [s]", 0.001, 10.0),
+    ParameterSpec(
+        "max_step_s",
+        2.5,
+        "largest substep of the integration (RK4, in pieces of at most 1 s) and of the present-time "
+        "prediction (midpoint rule) [s]",
+        0.001,
+        10.0,
+    ),
     ParameterSpec(
         "torque_psd",
         [0.0, 0.0, 0.0, 0.0],
@@ -291,7 +298,7 @@ class PipelineConfig:
     compass: str = "roitenberg1964"
     design_latitude_deg: float = 60.0
     rate_hz: float = 10.0
-    max_step_s: float = 1.0
+    max_step_s: float = 2.5
     torque_psd: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     seed: int = 0
     start: str = "steady"
