@@ -19,6 +19,7 @@ import pytest  # noqa: E402
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 
 from gyrocompass_sim.rosmsg.contract import fix_message, vel_message  # noqa: E402
 from gyrocompass_sim.sensor import nmea  # noqa: E402
@@ -148,8 +149,9 @@ def test_a_full_disk_never_stops_the_sensor(context, tmp_path, monkeypatch):
         ticks = 0
         for _ in range(80):  # inputs recorded (the write fails), then ticks: the sensor keeps running
             t = node.get_clock().now().nanoseconds
-            node._on_fix(fix_message(t, 1.0471975511965976))  # noqa: SLF001 - the callbacks under test
-            node._on_vel(vel_message(t, 8.0, 6.0))  # noqa: SLF001
+            # the callbacks under test, with the CDR bytes their raw subscriptions deliver
+            node._on_fix(serialize_message(fix_message(t, 1.0471975511965976)))  # noqa: SLF001
+            node._on_vel(serialize_message(vel_message(t, 8.0, 6.0)))  # noqa: SLF001
             node._run_tick(t)  # noqa: SLF001
             ticks += 1
         assert ticks == 80  # no exception escaped the callbacks or the tick

@@ -340,27 +340,15 @@ class GyrocompassNode(Node):
             self._record(sub.topic_name, now, msg)
         return now
 
-    def _on_fix(self, msg: bytes | NavSatFix) -> None:
-        """A fix as CDR bytes (the raw subscription) or a NavSatFix (tests calling the callback)."""
-        receive = self._on_input(INPUT_FIX, msg)
-        if isinstance(msg, bytes):
-            self.pipeline.on_fix_bytes(msg, receive)
-        else:
-            self.pipeline.on_fix(msg, receive)
+    # The input subscriptions are raw: each callback gets the message's CDR bytes (rosmsg.cdr decodes them).
+    def _on_fix(self, data: bytes) -> None:
+        self.pipeline.on_fix_bytes(data, self._on_input(INPUT_FIX, data))
 
-    def _on_vel(self, msg: bytes | TwistStamped) -> None:
-        receive = self._on_input(INPUT_VEL, msg)
-        if isinstance(msg, bytes):
-            self.pipeline.on_vel_bytes(msg, receive)
-        else:
-            self.pipeline.on_vel(msg, receive)
+    def _on_vel(self, data: bytes) -> None:
+        self.pipeline.on_vel_bytes(data, self._on_input(INPUT_VEL, data))
 
-    def _on_odom(self, msg: bytes | Odometry) -> None:
-        receive = self._on_input(INPUT_ODOM, msg)
-        if isinstance(msg, bytes):
-            self.pipeline.on_odom_bytes(msg, receive)
-        else:
-            self.pipeline.on_odom(msg, receive)
+    def _on_odom(self, data: bytes) -> None:
+        self.pipeline.on_odom_bytes(data, self._on_input(INPUT_ODOM, data))
 
     def _drain_inputs(self) -> int:
         """Take and handle every message already delivered to the input subscriptions; returns how many."""
