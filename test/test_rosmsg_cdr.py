@@ -6,7 +6,7 @@ import math
 import os
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_DOMAIN_ID"] = "21"
+os.environ["ROS_DOMAIN_ID"] = "61"  # no DDS traffic here; a domain of its own all the same
 
 import pytest
 
