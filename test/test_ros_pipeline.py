@@ -699,12 +699,16 @@ def test_stale_inputs_keep_integrating_on_the_last_valid_motion_and_flag_it():
     ]
     assert [s.sentence_type for s in sentences] == ["THS", "ROT"]  # no HDT while invalid
     assert sentences[0].mode_ind == "V" and sentences[1].status == "V"
-    # inputs come back: valid again
-    for k in range(401, 421):
+    # inputs come back at 40.1 s: fresh at once, but the state time (2.5 s behind) is still in the gap, where
+    # the motion was not observed: flagged until it has passed the first new sample, then valid again
+    back = {}
+    for k in range(401, 431):
         t = T0 + k * NS // 10
         feed(pipe, t, LAT, ve, vn)
         pipe.tick(t)
-    assert pipe.latest.valid and pipe.latest.variance < 1e-3
+        back[k] = pipe.latest
+    assert back[420].valid and back[420].variance == UNKNOWN_VARIANCE  # state time 39.5 s: in the gap
+    assert pipe.latest.valid and pipe.latest.variance < 1e-3  # state time 40.5 s
 
 
 # ------------------------------------------------------------------------------------------------

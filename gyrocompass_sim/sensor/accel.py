@@ -34,9 +34,17 @@ Robustness:
 - a stamp older than the newest by at most ``jump_back_s`` is dropped (``"out_of_order"``); a larger
   backward jump (a looping bag, a reset sim clock) clears the window (``"reset"``);
 - samples older than ``keep_s`` (default two windows) before the newest fall out (the pipeline keeps
-  more, so that ticks catching up behind the clock still find their windows). A window holding fewer than
-  ``order + 2`` samples or spanning less than a quarter of the window (start, after a gap or a
-  reset) is not ``ready``: the nearest sample's velocity with zero acceleration.
+  more, so that ticks catching up behind the clock still find their windows).
+- **Minimum samples** (irregular ~1 Hz GNSS, e.g. RMC at 0.87 Hz: a 4 s window then holds 3 samples, too
+  few for order 2): a window holding fewer than ``order + 2`` samples is widened into the past, one
+  older sample at a time, by at most half a window (never into the future: those samples may not have
+  arrived when the tick needs the fit, so the result would depend on delivery); if it then holds only
+  3 samples it is fitted with order 1 (value and slope with one redundant sample). A stamp between two
+  samples more than ``max_gap_s`` apart (a gap in the input; the sensor passes ``input_timeout_s``) is
+  not ``ready``, however many samples the window holds: the motion there is not observed.
+- A window that still holds fewer than 3 samples (``order + 2`` for order 1), or spans less than a
+  quarter of the window (start, after a gap or a reset), is not ``ready``: the nearest sample's velocity
+  with zero acceleration.
 - beyond the newest sample (inputs late or missing) the fit over the last window is continued
   along its tangent line (the pipeline does so for at most ``input_timeout_s``).
 """
@@ -62,6 +70,7 @@ class VelocityEstimate:
         ready: from a fit with enough samples (else the nearest sample, zero acceleration).
         centred: from the window centred on the stamp (else continued from the newest window).
         samples: samples used.
+        order: polynomial order of the fit (lowered to 1 for a window of 3 samples; 0: no fit).
     """
 
     stamp_ns: int
@@ -72,6 +81,7 @@ class VelocityEstimate:
     ready: bool
     centred: bool
     samples: int
+    order: int = 0
 
 
 class AccelerationEstimator:
@@ -84,7 +94,11 @@ class AccelerationEstimator:
         jump_back_s: float = 1.0,
         max_samples: int = 8192,
         keep_s: float | None = None,
+        max_gap_s: float | None = None,
     ) -> None:
+        self.max_gap_s: float | None = None
+        self._cache: dict[int, VelocityEstimate] = {}
+        self.set_max_gap(max_gap_s)
         self.window_s = check_range("accel_window_s", window_s, 0.0, 600.0, low_open=True, unit=" s")
         self.keep_s = max(2.0 * self.window_s, 0.0 if keep_s is None else float(keep_s))
         if order not in (1, 2):
@@ -96,6 +110,13 @@ class AccelerationEstimator:
         self._cache: dict[int, VelocityEstimate] = {}
         self.resets = 0
         self.dropped = 0
+
+    def set_max_gap(self, max_gap_s: float | None) -> None:
+        """Change the longest interval between samples that is not a gap [s] (None: no gap rule)."""
+        self.max_gap_s = (
+            None if max_gap_s is None else check_range("max_gap_s", max_gap_s, 0.0, None, unit=" s")
+        )
+        self._cache.clear()
 
     def reset(self) -> None:
         """Forget all samples (after a backward jump of time)."""
@@ -182,19 +203,35 @@ class AccelerationEstimator:
         low, high = (centre - half, centre + half) if centred else (newest - 2 * half, newest)
         first = bisect.bisect_left(self._samples, low, key=_stamp)
         last = bisect.bisect_right(self._samples, high, key=_stamp)
+        order = self.order
+        if last - first < order + 2:  # the minimum-sample rule: widen into the past by ≤ half a window
+            oldest_allowed = low - half
+            while first > 0 and last - first < order + 2 and self._samples[first - 1][0] >= oldest_allowed:
+                first -= 1
+            if last - first == 3:
+                order = 1
         n = last - first
         span = (self._samples[last - 1][0] - self._samples[first][0]) / NS if n else 0.0
-        if n < self.order + 2 or span < 0.25 * self.window_s:
+        if n < order + 2 or span < 0.25 * self.window_s or (centred and self._in_gap(stamp_ns)):
             i = bisect.bisect_left(self._samples, stamp_ns, key=_stamp)
             candidates = [self._samples[j] for j in (i - 1, i) if 0 <= j < len(self._samples)]
             nearest = min(candidates, key=lambda s: abs(s[0] - stamp_ns))
             return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
         scale = self.window_s / 2
-        ve, vn, ae, an = _fit(self._samples, first, last, centre, scale, self.order)
+        ve, vn, ae, an = _fit(self._samples, first, last, centre, scale, order)
         if not centred:
             ahead = (stamp_ns - newest) / NS
             ve, vn = ve + ae * ahead, vn + an * ahead
-        return VelocityEstimate(stamp_ns, ve, vn, ae, an, True, centred, n)
+        return VelocityEstimate(stamp_ns, ve, vn, ae, an, True, centred, n, order)
+
+    def _in_gap(self, stamp_ns: int) -> bool:
+        """True when ``stamp_ns`` lies strictly between two samples more than ``max_gap_s`` apart."""
+        if self.max_gap_s is None:
+            return False
+        i = bisect.bisect_right(self._samples, stamp_ns, key=_stamp)
+        if i == 0 or i >= len(self._samples) or self._samples[i - 1][0] == stamp_ns:
+            return False
+        return self._samples[i][0] - self._samples[i - 1][0] > self.max_gap_s * NS
 
 
 def _stamp(sample: tuple[int, float, float]) -> int:

@@ -372,7 +372,10 @@ class CompassSensor:
 
     def _new_estimator(self) -> AccelerationEstimator:
         return AccelerationEstimator(
-            self.config.accel_window_s, self.config.accel_fit_order, keep_s=self._keep_s(self.config)
+            self.config.accel_window_s,
+            self.config.accel_fit_order,
+            keep_s=self._keep_s(self.config),
+            max_gap_s=self.config.input_timeout_s,  # a gap in the samples is a gap in the inputs
         )
 
     def configure(self, config: PipelineConfig) -> None:
@@ -401,6 +404,7 @@ class CompassSensor:
             self._vel_base = None
             self._shadow = None  # its steps could not be redone without the old samples
         self.delay_ns = self._delay_ns(config)
+        self.estimator.set_max_gap(config.input_timeout_s)
         if self._keep_s(old) != self._keep_s(config):
             self._odom_heading = HeadingHistory(self._keep_s(config))
             if self.estimator.keep_s != self._keep_s(config):
