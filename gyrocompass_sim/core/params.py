@@ -215,9 +215,17 @@ def design_epsilon(
     cos_phi = math.cos(design_latitude)
     ratio = lm * earth.radius * earth.rotation_rate * cos_phi / angular_momentum
     if not 0.0 < ratio < 1.0:
+        hint = ""
+        if cos_phi > 0.0 and ratio / cos_phi > 1.0:  # (5.4) holds only where cos φ < 2B/(lmRU)
+            lowest = math.degrees(math.acos(cos_phi / ratio))
+            hint = (
+                f"; this compass has a Schuler-tuned epsilon only for a design latitude beyond {lowest:.2f}° "
+                "N or S: pass one (the default, 60°, gives a working compass at any ship latitude) or the "
+                "space compass"
+            )
         raise ParameterError(
             f"design_latitude = {math.degrees(design_latitude):g}° has no design angle epsilon: (5.4) needs "
-            f"0 < lmRU cos(phi)/2B < 1, got {ratio:.4f}"
+            f"0 < lmRU cos(phi)/2B < 1, got {ratio:.4f}{hint}"
         )
     tilt = math.acos(ratio)  # ε − δ*
     sine_2delta = 2.0 * angular_momentum * math.sin(tilt) * earth.rotation_rate * cos_phi / spring_constant
