@@ -107,7 +107,6 @@ class AccelerationEstimator:
         self.jump_back_s = check_range("jump_back_s", jump_back_s, 0.0, None, unit=" s")
         self.max_samples = int(max_samples)
         self._samples: deque[tuple[int, float, float]] = deque()
-        self._cache: dict[int, VelocityEstimate] = {}
         self.resets = 0
         self.dropped = 0
 

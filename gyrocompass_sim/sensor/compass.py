@@ -802,11 +802,28 @@ class CompassSensor:
         return [(begin + span * k // n, begin + span * (k + 1) // n) for k in range(n)]
 
     def _step_motion(self, t0: int, t1: int, fresh: bool) -> tuple[list[tuple[float, MotionInput]], str]:
-        """The pieces of the step t0 -> t1 as (length [s], motion at the midpoint), and why the inputs did
-        not support some piece's motion ("" if they did)."""
+        """The pieces of the step t0 -> t1 as (length [s], motion), and why the inputs did not support some
+        piece's motion ("" if they did). Fresh inputs: each piece on the chord of the fitted velocity, its
+        mean velocity and the acceleration Δv/Δt, so that the accelerations integrate to the velocity change
+        (a fit's own slope does not: on irregular 1 Hz GNSS its integral drifted 6–8 m/s from the fitted
+        velocity over the Lake Geneva log, which the undamped compass keeps as ballistic error); stale: the
+        held motion at the midpoint."""
         pieces, problem = [], ""
         for a, b in self._pieces(t0, t1):
-            motion, _, piece_problem = self._motion(a + (b - a) // 2, fresh, as_of=t1)
+            if not fresh:
+                motion, _, piece_problem = self._motion(a + (b - a) // 2, fresh, as_of=t1)
+            else:
+                start, _, start_problem = self._motion(a, fresh, as_of=t1)
+                end, _, piece_problem = self._motion(b, fresh, as_of=t1)
+                piece_problem = piece_problem or start_problem
+                dt, v_north = (b - a) / NS, 0.5 * (start.v_north + end.v_north)
+                motion = MotionInput(
+                    end.latitude - v_north * dt / 2 / self.params.earth.radius,
+                    0.5 * (start.v_east + end.v_east),
+                    v_north,
+                    (end.v_east - start.v_east) / dt,
+                    (end.v_north - start.v_north) / dt,
+                )
             problem = problem or piece_problem
             pieces.append(((b - a) / NS, motion))
         return pieces, problem
