@@ -4,7 +4,8 @@ Reads the compass node's topics from a bag (``fix``, ``vel``, ``heading/deviatio
 and checks them against theory:
 
 - **velocity deviation**: ``heading/deviation.x`` against α* of (3.3) recomputed from the recorded
-  inputs at the same stamps;
+  inputs at the same stamps, and against (3.3) of the velocity the compass had at each output (rebuilt
+  from the recorded inputs with its estimator: like with like, whatever the input noise);
 - **ballistic deviation**: ``heading/deviation.y`` against an independent re-simulation of the
   recorded inputs with the core (velocity through a cubic spline, accelerations its derivative,
   DOP853), and against the linear theory (4.3), reporting where the linear theory departs (§8.1);
@@ -13,6 +14,11 @@ and checks them against theory:
 - **random torque** (several bags with the same inputs and different seeds): the spread of x1..x4
   over the bags against (6.9);
 - **space gyrocompass**: β and γ stay at zero and α follows α* (3.8).
+
+On a real voyage (measured, noisy inputs: :func:`~.voyage_checks.measured_inputs`) the interpolation
+and spline re-simulation checks would test the inputs' noise, not the compass: they are information, x1
+is set beside the core on a smooth fit of the track, and a logged heading (``heading/reference``) beside
+the simulated one (:mod:`.voyage_checks`).
 
 Each check has a tolerance; :func:`compare` returns a :class:`Report` whose ``passed`` is False when a
 check exceeds it. Tolerances are stated with their reason in :data:`TOLERANCES`.
@@ -68,13 +74,16 @@ from ..rosmsg.contract import (
     TOPIC_DIAGNOSTICS,
     TOPIC_FIX,
     TOPIC_HEADING,
+    TOPIC_TRUE,
     TOPIC_VEL,
     decode_deviation,
     diagnostics_values,
+    imu_heading,
     is_flagged,
     stamp_s,
 )
 from .bagio import BagError, bag_info, deserialize, fully_qualified, read_bag
+from .voyage_checks import ESTIMATOR_KEYS
 
 __all__ = ["FLAGGED_VARIANCE", "Recording", "compare", "load", "write_report"]
 ARCMIN = 60.0 * 180.0 / math.pi
@@ -150,6 +159,12 @@ class Recording:
     """Outputs the node flagged invalid (heading variance ≥ FLAGGED_VARIANCE), left out of the checks."""
     flagged_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Stamps [s] of the flagged outputs (shaded in the plots)."""
+    heading_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    heading: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The published heading [rad, clockwise from North] of the unflagged outputs, at heading_t [s]."""
+    true_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    true_heading: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """heading/true (the simulated ship's heading, its course over ground) [rad] at true_t [s] (if any)."""
 
     @property
     def speed_max(self) -> float:
@@ -176,7 +191,10 @@ def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VE
         if name in expected:
             raise BagError(f"{path}: {role} {topic} is also used for another input; give distinct topics")
         expected[name] = msgtype
-    fix, vel, dev, diag_rows, flagged = [], [], [], [], set()
+    fix, vel, dev, diag_rows, flagged, headings, true = [], [], [], [], set(), [], []
+    if any(fully_qualified(t.name) == fully_qualified(TOPIC_TRUE) for t in info.topics):
+        if info.topic(TOPIC_TRUE).msgtype == MESSAGE_TYPES[TOPIC_TRUE]:
+            expected[fully_qualified(TOPIC_TRUE)] = MESSAGE_TYPES[TOPIC_TRUE]
     meta: dict[str, str] = {}
     for message in read_bag(path, topics=list(expected)):
         msg = deserialize(message)
@@ -188,9 +206,13 @@ def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VE
             vel.append((stamp_s(msg), msg.twist.linear.x, msg.twist.linear.y))
         elif topic == fully_qualified(TOPIC_DEVIATION):
             dev.append((stamp_s(msg), *decode_deviation(msg)))
+        elif topic == fully_qualified(TOPIC_TRUE):
+            true.append((stamp_s(msg), imu_heading(msg)))
         elif topic == fully_qualified(TOPIC_HEADING):
             if is_flagged(msg):
                 flagged.add(stamp_s(msg))
+            else:
+                headings.append((stamp_s(msg), imu_heading(msg)))
         else:
             values = diagnostics_values(msg)
             if values is None or KEY_BETA not in values:
@@ -205,6 +227,7 @@ def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VE
                 KEY_VALVE,
                 KEY_START_ERROR,
                 *DAMPING_KEYS,
+                *ESTIMATOR_KEYS,
             ):
                 if key in values:
                     meta[key] = values[key]
@@ -235,6 +258,10 @@ def load(path: str | Path, fix_topic: str = TOPIC_FIX, vel_topic: str = TOPIC_VE
         meta=meta,
         flagged=dev_all - len(dev_a),
         flagged_t=np.array(sorted(flagged)),
+        heading_t=np.array([t for t, _ in headings]),
+        heading=np.array([h for _, h in headings]),
+        true_t=np.array([t for t, _ in true]),
+        true_heading=np.array([h for _, h in true]),
     )
 
 
@@ -334,8 +361,14 @@ def _interp_inputs(rec: Recording, t: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return lat, np.interp(t, rec.vel_t, rec.v_east), np.interp(t, rec.vel_t, rec.v_north)
 
 
-def check_velocity_deviation(rec: Recording, params: CompassParameters, report: Report) -> None:
-    """heading/deviation.x against (3.3) recomputed from the recorded inputs."""
+def check_velocity_deviation(
+    rec: Recording,
+    params: CompassParameters,
+    report: Report,
+    measured: tuple[bool, float, float] | None = None,
+) -> None:
+    """heading/deviation.x against (3.3) recomputed from the recorded inputs interpolated linearly; with
+    ``measured`` inputs (:func:`~.voyage_checks.measured_inputs`: noisy, σ_v, σ_α*) information only."""
     inside = (rec.dev_t >= rec.vel_t[0]) & (rec.dev_t <= rec.vel_t[-1])
     t = rec.dev_t[inside]
     lat, ve, vn = _interp_inputs(rec, t)
@@ -344,15 +377,25 @@ def check_velocity_deviation(rec: Recording, params: CompassParameters, report: 
     )
     error = float(np.max(np.abs(rec.alpha_star[inside] - theory)))
     tol = TOLERANCES["velocity_deviation_rad"][0]
+    figures = {"max_abs_alpha_star_rad": float(np.max(np.abs(theory))), "velocity_deviation_error_rad": error}
+    note = f"max |α*| {np.max(np.abs(theory)):.4g} rad"
+    if measured is not None and measured[0]:
+        _, sigma_v, sigma_alpha = measured
+        figures.update({"input_noise_mps": sigma_v, "input_noise_alpha_star_rad": sigma_alpha})
+        note += (
+            f"; measured inputs: velocity noise σ_v = {sigma_v:.3g} m/s (third differences) moves α* by "
+            f"σ = {sigma_alpha:.3g} rad between samples, so interpolating them tests the inputs, not the "
+            "compass (information; the check against the compass's own velocity above is the test)"
+        )
     report.checks.append(
         Check(
-            "velocity deviation α* vs (3.3)",
+            "velocity deviation α* vs (3.3)" + (" of the inputs interpolated" if measured else ""),
             error,
-            tol,
-            error <= tol,
+            None if measured is not None and measured[0] else tol,
+            None if measured is not None and measured[0] else error <= tol,
             "rad",
-            f"max |α*| {np.max(np.abs(theory)):.4g} rad",
-            {"max_abs_alpha_star_rad": float(np.max(np.abs(theory))), "velocity_deviation_error_rad": error},
+            note,
+            figures,
         )
     )
     report.series["alpha_star"] = (t, rec.alpha_star[inside], theory)
@@ -376,11 +419,15 @@ def resimulation_start(rec: Recording) -> tuple[float, str]:
     return t0, f"from the first recorded output at {t0:.3f} s (no usable started_at_s in the diagnostics)"
 
 
-def resimulate(rec: Recording, params: CompassParameters, model: str) -> tuple[np.ndarray, np.ndarray]:
-    """x1 at the recording's deviation stamps from the core over the recorded inputs, from the compass's
-    own start (:func:`resimulation_start`)."""
+def resimulate(
+    rec: Recording, params: CompassParameters, model: str, motion: RecordedMotion | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """x1 at the recording's deviation stamps from the core over the recorded inputs (an interpolating
+    spline, or ``motion``, times from the start), from the compass's own start
+    (:func:`resimulation_start`)."""
     t0, _ = resimulation_start(rec)
-    motion = RecordedMotion(rec.vel_t - t0, rec.v_east, rec.v_north)
+    if motion is None:
+        motion = RecordedMotion(rec.vel_t - t0, rec.v_east, rec.v_north)
     duration = float(rec.dev_t[-1] - t0)
     interval = float(np.median(np.diff(rec.dev_t)))
     interval = duration / max(1, round(duration / interval))
@@ -621,8 +668,12 @@ def compare(
     torque_psd_z: float = 0.0,
     fix_topic: str = TOPIC_FIX,
     vel_topic: str = TOPIC_VEL,
+    reference: str | Path | None = None,
 ) -> Report:
-    """Compare one bag (or a set with random torque) with theory; see the module docstring."""
+    """Compare one bag (or a set with random torque) with theory; see the module docstring. ``reference``:
+    a bag with the log's own heading on ``heading/reference`` (default: the compared bag, if it has one)."""
+    from . import voyage_checks
+
     recs = [load(b, fix_topic, vel_topic) for b in bags]
     params = compass_of(recs[0], compass)
     if len(recs) > 1:
@@ -638,10 +689,13 @@ def compare(
         check_variance(recs, params, torque_psd_z, report)
         return report
     rec = recs[0]
+    measured = voyage_checks.measured_inputs(rec, params, TOLERANCES["velocity_deviation_rad"][0])
     if params.is_space_compass:
         kind = "space gyrocompass"
     elif rec.speed_max < 0.05:
         kind = "fixed foundation"
+    elif measured[0]:
+        kind = "voyage (measured inputs)"
     else:
         kind = "under way"
     report = Report([str(rec.path)], kind)
@@ -665,13 +719,21 @@ def compare(
                 {"flagged_outputs": rec.flagged, "flagged_fraction": rec.flagged / outputs},
             )
         )
-    check_velocity_deviation(rec, params, report)
+    voyage_checks.check_compass_velocity_deviation(rec, params, report)
+    check_velocity_deviation(rec, params, report, measured)
     if kind == "fixed foundation" and params.damping is not None:
         check_settling(rec, params, report)
     elif kind == "fixed foundation":
         check_fixed_foundation(rec, params, report)
+    elif measured[0]:
+        voyage_checks.check_smooth_ballistic(rec, params, report)
     else:
         check_ballistic(rec, params, report)
+    logged = voyage_checks.load_reference(reference if reference is not None else rec.path)
+    if reference is not None and logged is None:
+        raise BagError(f"{reference}: no {voyage_checks.TOPIC_REFERENCE} topic (a logged heading)")
+    if logged is not None:
+        voyage_checks.check_reference_heading(rec, logged, report)
     if kind == "space gyrocompass":
         check_space(rec, report)
     report.series["diag"] = {"t": rec.diag_t, **rec.diag}
@@ -690,6 +752,8 @@ def write_report(report: Report, directory: str | Path) -> Path:
         f"# Comparison with theory: {report.kind}",
         "",
         "Bags: " + ", ".join(f"`{b}`" for b in report.bags),
+        "",
+        _context_line(report),
         "",
         f"**{report.verdict}**",
         "",
@@ -713,6 +777,8 @@ COLOURS = {
     "recorded": "C0",  # what the node published
     "theory": "C1",  # (3.3), the re-simulation: the reference the check compares with
     "linear": "C2",  # linear theory (4.3)
+    "reference": "C3",  # a logged (real) heading
+    "turn": "C9",  # shading of the turns of a real voyage
     "course": "C7",
     "beta": "C4",
     "gamma": "C5",
@@ -720,6 +786,22 @@ COLOURS = {
     "flagged": "0.8",  # shading of the spans the node flagged invalid
 }
 """One colour per meaning, the same in every panel of a report."""
+
+
+def _context_line(report: Report) -> str:
+    """Which compass, ε, latitude and manoeuvre (the first line of report.md)."""
+    context = report.series.get("context", {})
+    epsilon = context.get("epsilon_deg")
+    latitude = context.get("latitude_deg")
+    parts = [f"Compass **{context.get('compass', '?')}**"]
+    if epsilon is not None:
+        parts.append(f"ε = {epsilon:.2f}° (from the node's diagnostics)")
+    if latitude is not None:
+        parts.append(f"mean latitude {abs(latitude):.3f}° {'N' if latitude >= 0 else 'S'}")
+    parts.append(f"manoeuvre: {context.get('manoeuvre', report.kind)}")
+    if context.get("correction"):
+        parts.append(f"correction {context['correction']}")
+    return ", ".join(parts) + "."
 
 
 def _title(report: Report, what: str) -> str:
@@ -912,6 +994,15 @@ def _plots(report: Report, out: Path) -> list[Path]:
         paths.append(out / "variance.png")
         fig.savefig(paths[-1], dpi=100)
         plt.close(fig)
+    from .voyage_checks import plot_reference, plot_smooth_ballistic
+
+    for plot, what in (
+        (plot_smooth_ballistic, "Ballistic deviation against the core on a smooth fit"),
+        (plot_reference, "Simulated and logged heading"),
+    ):
+        path = plot(report, out, COLOURS, _title(report, what))
+        if path is not None:
+            paths.append(path)
     diag = series.get("diag")
     if diag is not None and diag["t"].size:
         fig, ax = plt.subplots(figsize=(10, 4))

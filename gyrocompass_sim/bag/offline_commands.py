@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from ..core.params import ParameterError, check_range, read_yaml, resolve
@@ -98,6 +99,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     report_dir = check_folder("--report", args.report, args.overwrite)
     if args.compass is not None:
         resolve(args.compass)  # a bad compass name or file: one line, before reading the bags
+    if args.reference is not None and not os.path.exists(args.reference):
+        raise ParameterError(f"--reference {args.reference}: no such bag")
     try:
         report = compare(
             args.bags,
@@ -105,6 +108,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             torque_psd_z=args.torque_psd or 0.0,
             fix_topic=args.fix_topic,
             vel_topic=args.vel_topic,
+            reference=args.reference,
         )
     except BagError as error:
         raise ParameterError(str(error)) from None
@@ -221,6 +225,13 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=None, help="M_z intensity of a random-torque set")
     p.add_argument("--fix-topic", default=TOPIC_FIX, help="NavSatFix topic in the bag")
     p.add_argument("--vel-topic", default=TOPIC_VEL, help="TwistStamped (ENU) topic in the bag")
+    p.add_argument(
+        "--reference",
+        default=None,
+        metavar="BAG",
+        help="bag with the log's own heading on heading/reference (an imported bag; default: the compared "
+        "bag, if it has one)",
+    )
     p.add_argument("--overwrite", action="store_true", help="write into an existing --report folder")
     p.set_defaults(func=cmd_compare)
 
