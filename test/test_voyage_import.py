@@ -353,6 +353,11 @@ def test_imported_slice_replays_and_compares(tmp_path):
 
     topics = {t.name: t.message_count for t in bag_info(out).topics}
     assert topics["/heading"] > 0 and topics["/fix"] == bag_info(bag).topic("fix").message_count
-    compared = run_cli("compare", str(out), "--report", str(tmp_path / "report"))
-    assert compared.returncode in (0, 1), compared.stderr  # a verdict, not an error
-    assert (tmp_path / "report" / "summary.json").is_file()
+    compared = run_cli("compare", str(out), "--report", str(tmp_path / "report"), "--reference", str(bag))
+    assert compared.returncode == 0, compared.stdout + compared.stderr  # no check fails on a real voyage
+    import json
+
+    summary = json.loads((tmp_path / "report" / "summary.json").read_text())
+    assert summary["kind"] == "voyage (measured inputs)" and summary["verdict"] == "PASSED"
+    # the log's own heading beside the simulated one: Markermeer's SDHDG (true) − COG is about −8° (leeway)
+    assert -12.0 < math.degrees(summary["figures"]["heading_reference_minus_cog_median_rad"]) < -4.0
