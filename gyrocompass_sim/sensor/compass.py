@@ -173,6 +173,12 @@ def _rates(
     return tuple(damped_rates_from_frame(y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, valve))
 
 
+def _piece_end(piece: tuple[float, MotionInput]) -> tuple[float, float]:
+    """The velocity (v_E, v_N) [m/s] at the end of a piece integrated on a chord (held motion: its own)."""
+    dt, m = piece
+    return m.v_east + 0.5 * dt * m.a_east, m.v_north + 0.5 * dt * m.a_north
+
+
 def _fix_stamp(fix: FixSample) -> int:
     return fix.stamp_ns
 
@@ -311,6 +317,7 @@ class _Shadow:
     steps: deque[_Step]
     since: int
     without_inputs: int = 0
+    v_end: tuple[float, float] | None = None  # the velocity its integration has reached (see _step_motion)
 
 
 class CompassSensor:
@@ -359,6 +366,7 @@ class CompassSensor:
         self._reset_settling()
         self._stale_since: int | None = None  # clock time the inputs went stale [ns]
         self._restarts = 0
+        self._v_end: tuple[float, float] | None = None  # the velocity the integration has reached [m/s]
 
     # -- configuration -------------------------------------------------------------------------
     @staticmethod
@@ -674,6 +682,7 @@ class CompassSensor:
             self._odom_heading.add(now, odom[0], odom[1])
         if self._t_state is not None:
             self._t_state = now - self.delay_ns
+        self._v_end = None
         self._last_output_ns = None
         self._last_diag = None
         self._reset_settling()  # its readings belong to the old timeline
@@ -711,6 +720,7 @@ class CompassSensor:
         )
         self._reset_settling()
         self._t_state = now
+        self._v_end = (motion.v_east, motion.v_north)
         self._start_ns = now
         self._integrated_s = 0.0
 
@@ -801,31 +811,40 @@ class CompassSensor:
         begin = t1 - span if span < dt else t0
         return [(begin + span * k // n, begin + span * (k + 1) // n) for k in range(n)]
 
-    def _step_motion(self, t0: int, t1: int, fresh: bool) -> tuple[list[tuple[float, MotionInput]], str]:
+    def _step_motion(
+        self, t0: int, t1: int, fresh: bool, v_start: tuple[float, float] | None = None
+    ) -> tuple[list[tuple[float, MotionInput]], str]:
         """The pieces of the step t0 -> t1 as (length [s], motion), and why the inputs did not support some
         piece's motion ("" if they did). Fresh inputs: each piece on the chord of the fitted velocity, its
         mean velocity and the acceleration Δv/Δt, so that the accelerations integrate to the velocity change
         (a fit's own slope does not: on irregular 1 Hz GNSS its integral drifted 6–8 m/s from the fitted
         velocity over the Lake Geneva log, which the undamped compass keeps as ballistic error); stale: the
-        held motion at the midpoint."""
-        pieces, problem = [], ""
+        held motion at the midpoint. ``v_start``: the velocity the integration has reached at t0, where the
+        first chord starts and which a stale span holds (with zero acceleration), so that no velocity change,
+        across a gap or into one, escapes the integration; None: the fit at t0 (stale: the newest sample)."""
+        pieces: list[tuple[float, MotionInput]] = []
+        problem = ""
         for a, b in self._pieces(t0, t1):
             if not fresh:
                 motion, _, piece_problem = self._motion(a + (b - a) // 2, fresh, as_of=t1)
+                if v_start is not None:  # held where the integration had got to, not the raw newest sample
+                    motion = MotionInput(motion.latitude, v_start[0], v_start[1])
             else:
-                start, _, start_problem = self._motion(a, fresh, as_of=t1)
                 end, _, piece_problem = self._motion(b, fresh, as_of=t1)
-                piece_problem = piece_problem or start_problem
-                dt, v_north = (b - a) / NS, 0.5 * (start.v_north + end.v_north)
+                if v_start is None:
+                    start, _, start_problem = self._motion(a, fresh, as_of=t1)
+                    v_start, piece_problem = (start.v_east, start.v_north), piece_problem or start_problem
+                dt, v_north = (b - a) / NS, 0.5 * (v_start[1] + end.v_north)
                 motion = MotionInput(
                     end.latitude - v_north * dt / 2 / self.params.earth.radius,
-                    0.5 * (start.v_east + end.v_east),
+                    0.5 * (v_start[0] + end.v_east),
                     v_north,
-                    (end.v_east - start.v_east) / dt,
-                    (end.v_north - start.v_north) / dt,
+                    (end.v_east - v_start[0]) / dt,
+                    (end.v_north - v_start[1]) / dt,
                 )
             problem = problem or piece_problem
             pieces.append(((b - a) / NS, motion))
+            v_start = _piece_end(pieces[-1])
         return pieces, problem
 
     @staticmethod
@@ -841,13 +860,19 @@ class CompassSensor:
         assert self._stepper is not None and self._t_state is not None
         if state_time <= self._t_state:
             return ""
-        pieces, problem = self._step_motion(self._t_state, state_time, fresh)
+        pieces, problem = self._step_motion(self._t_state, state_time, fresh, self._v_end)
         if problem and self._shadow is None:
             self._shadow = _Shadow(
-                copy.deepcopy(self._stepper), self._t_state, self._integrated_s, deque(), self._t_state
+                copy.deepcopy(self._stepper),
+                self._t_state,
+                self._integrated_s,
+                deque(),
+                self._t_state,
+                v_end=self._v_end,
             )
         self._integrated_s += self._run(self._stepper, pieces)
         self._t_state = state_time
+        self._v_end = _piece_end(pieces[-1]) if pieces else self._v_end
         if self._shadow is not None:
             self._shadow.steps.append(_Step(state_time, fresh, problem, pieces))
             self._advance_shadow(state_time)
@@ -875,15 +900,17 @@ class CompassSensor:
             step = shadow.steps[0]
             pieces = step.pieces
             if step.problem and step.fresh:
-                pieces, problem = self._step_motion(shadow.t, step.end, True)
+                pieces, problem = self._step_motion(shadow.t, step.end, True, shadow.v_end)
                 if problem:
                     if newest_clock is None or newest_clock < step.end + half:
                         return  # its samples may still come
                     shadow.without_inputs += 1  # a gap: the best estimate there is
             shadow.integrated_s += self._run(shadow.stepper, pieces)
             shadow.t = step.end
+            shadow.v_end = _piece_end(pieces[-1]) if pieces else shadow.v_end
             shadow.steps.popleft()
         self._stepper, self._integrated_s = shadow.stepper, shadow.integrated_s
+        self._v_end = shadow.v_end
         self._shadow = None
         self._reintegrations += 1
         gap = f" ({shadow.without_inputs} steps without their samples)" if shadow.without_inputs else ""
