@@ -303,3 +303,46 @@ def test_imported_slice_replayed_and_compared_has_no_failed_check(name, tmp_path
     assert (report / "heading_vs_reference.png").is_file()
     assert (report / "ballistic_smooth_fit.png").is_file()
     assert "ε = 45.27°" in (report / "report.md").read_text()
+
+
+# ------------------------------------------------------------------------------------ x1 in real turns
+
+
+def test_lake_geneva_x1_follows_the_core_on_a_smooth_fit_of_the_track():
+    """The undamped compass over the 56-tack log, state-time outputs, against the core (1.25) run by DOP853 on
+    a smoothing spline (GCV) of the same imported velocities from the compass's own start. The sensor's
+    steps must integrate accelerations that add up to its velocity changes: with the fit's own slope (and
+    the raw sample held into each gap) they drifted apart by 6–8 m/s and x1 by ~50′ RMS."""
+    from scipy.interpolate import make_smoothing_spline
+
+    from gyrocompass_sim.core import simulate
+    from gyrocompass_sim.core.recorded import RecordedMotion
+
+    v = voyage("lake_geneva", True)
+    sensor, outputs, _ = run(v, output_time="state", damping="none")
+    good = [o for o in outputs if o.variance < UNKNOWN_VARIANCE]
+    t0 = outputs[0].state_time_ns / NS  # the compass starts (steady) at its first state time
+    t = np.array([x.t_ns for x in v.velocities]) / NS - t0
+    ve, vn = np.array([enu(x) for x in v.velocities]).T
+    grid = np.arange(max(t[0], 0.0) - 10.0, t[-1], 1.0)
+    motion = RecordedMotion(grid, make_smoothing_spline(t, ve)(grid), make_smoothing_spline(t, vn)(grid))
+    stamps = np.array([o.stamp_ns / NS for o in good]) - t0
+    latitude = math.radians(
+        float(np.interp(t0, [f.t_ns / NS for f in v.fixes], [f.lat_deg for f in v.fixes]))
+    )
+    core = simulate(
+        sensor.params,
+        motion,
+        latitude,
+        float(stamps[-1]),
+        1.0,
+        start="steady",
+        method="adaptive",
+        rtol=1e-9,
+        atol=1e-12,
+    )
+    x1_core = np.interp(stamps, core.t, core.x[0])
+    difference = (np.array([o.x1 for o in good]) - x1_core) * 60 * 180 / math.pi  # arcmin
+    peak = np.max(np.abs(x1_core)) * 60 * 180 / math.pi
+    assert peak > 20.0  # the tacks do drive x1 (44′ measured)
+    assert np.sqrt(np.mean(difference**2)) < 1.0

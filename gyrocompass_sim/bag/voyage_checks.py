@@ -56,6 +56,15 @@ TURN_MARGIN_S = 30.0
 """The span of a turn is widened by this much on either side [s] for the in-turn figures."""
 UNDER_WAY_MPS = 1.0
 """Heading figures are taken where the speed over ground is at least this [m/s] (COG is noise below)."""
+BALLISTIC_EXPLANATION = (
+    "Both integrate the same velocity change across each turn (the sensor's steps run on chords of its fit), "
+    "but at other times: the compass from a 4 s fit of the raw 1 Hz samples, the core from a spline smoothed "
+    "over many samples, so x1 differs most in and just after the tacks. With output_time present the "
+    "published x1 is predicted 2.5 s ahead of the state on chords through the raw samples, and α* is taken "
+    "from the newest raw sample: in a tack at up to 10°/s that adds transient differences of tens of "
+    "arcminutes which vanish once the tack is over (state-time outputs of the same log: 0.6′ RMS in turns)"
+)
+"""Why x1 of a replayed real voyage differs from the core on a smooth fit (measured on Lake Geneva)."""
 RESAMPLE_S = 1.0
 """Grid [s] on which the smoothing spline is handed to the core (an interpolating spline through it)."""
 
@@ -257,15 +266,16 @@ def check_smooth_ballistic(rec: Recording, params: CompassParameters, report: Re
             None,
             None,
             "rad",
-            f"{len(found)} turns (faster than {math.degrees(TURN_RATE):g}°/s, "
-            f"≥ {math.degrees(TURN_CHANGE):g}°); "
-            f"in turns (±{TURN_MARGIN_S:g} s) "
-            f"max {max_in * ARCMIN:.2f}′, RMS {rms_in * ARCMIN:.2f}′; elsewhere max {max_out * ARCMIN:.2f}′, "
-            f"RMS {rms_out * ARCMIN:.2f}′; peak |x1| recorded {recorded_peak * ARCMIN:.2f}′, smooth-fit core "
-            f"{peak * ARCMIN:.2f}′; re-simulated {how}. The compass takes its accelerations from a "
-            "4 s fit of the raw samples, the smooth fit spreads each tack's velocity change over "
-            "its GCV smoothing length: the same Δv, applied at other times (and the auto valve closes "
-            "and opens on each side's own turn detection), so x1 differs most in and just after the tacks",
+            (
+                f"{len(found)} turns (faster than {math.degrees(TURN_RATE):g}°/s, "
+                f"≥ {math.degrees(TURN_CHANGE):g}°); in turns (±{TURN_MARGIN_S:g} s) max "
+                f"{max_in * ARCMIN:.2f}′, RMS {rms_in * ARCMIN:.2f}′; elsewhere "
+                if found
+                else "no turns; "
+            )
+            + f"max {max_out * ARCMIN:.2f}′, RMS {rms_out * ARCMIN:.2f}′; peak |x1| recorded "
+            f"{recorded_peak * ARCMIN:.2f}′, smooth-fit core {peak * ARCMIN:.2f}′; re-simulated {how}. "
+            f"{BALLISTIC_EXPLANATION}",
             {
                 "turns": float(len(found)),
                 "smooth_fit_peak_abs_x1_rad": peak,
