@@ -346,3 +346,28 @@ def test_lake_geneva_x1_follows_the_core_on_a_smooth_fit_of_the_track():
     peak = np.max(np.abs(x1_core)) * 60 * 180 / math.pi
     assert peak > 20.0  # the tacks do drive x1 (44′ measured)
     assert np.sqrt(np.mean(difference**2)) < 1.0
+
+
+def test_sample_bag_lake_geneva_compares_as_its_stored_report(tmp_path):
+    """bags/lake_geneva (replayed) with the logged heading of bags/lake_geneva_in: compare passes, and its
+    figures are those of the stored report (bags/lake_geneva_report/summary.json, bags/README.md)."""
+    pytest.importorskip("rosbags", reason="compare reads bags")
+    import json
+
+    bags = ROOT / "bags"
+    result = cli(
+        "compare",
+        str(bags / "lake_geneva"),
+        "--reference",
+        str(bags / "lake_geneva_in"),
+        "--report",
+        str(tmp_path / "r"),
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    fresh = json.loads((tmp_path / "r" / "summary.json").read_text())["figures"]
+    stored = json.loads((bags / "lake_geneva_report" / "summary.json").read_text())["figures"]
+    assert fresh.keys() == stored.keys()
+    for key, value in stored.items():
+        assert fresh[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    # the flags are the log's: its 35 RMC gaps of 3-6 s are 2.3 % of it, the 0.5 Hz ticks round up to 3 %
+    assert 0.023 < fresh["flagged_fraction"] < 0.035

@@ -8,8 +8,8 @@ The bag holds what ``replay`` and ``compare`` take from a recording:
 - ``/heading/reference`` (sensor_msgs/Imu, REP-145 yaw-only ENU orientation as the compass node publishes
   its ``heading``): the log's true heading (HDT/THS, or HDG/HDM corrected by the variation), heading
   variance from the logged resolution (r²/12), roll/pitch unknown (variance 1e6, as the node), rates and
-  accelerations absent (covariance[0] = −1); other heading sources of the log on
-  ``/heading/reference/<source>`` (e.g. ``/heading/reference/inhdt``).
+  accelerations absent (covariance[0] = −1), frame_id ``heading_<source>`` (e.g. ``heading_hehdt``);
+  other heading sources of the log on ``/heading/reference/<source>`` (e.g. ``/heading/reference/inhdt``).
 
 Log time and header stamp are the sentence UTC (see :mod:`gyrocompass_sim.voyage.nmea_log`). The output path
 is checked before any log is read; an existing bag is replaced only with ``overwrite``, and only once the new
@@ -108,8 +108,9 @@ def write_voyage(
         cog = math.radians(vel.cog_deg)
         msg = vel_message(vel.t_ns, vel.sog_mps * math.sin(cog), vel.sog_mps * math.cos(cog))
         streams.append((vel.t_ns, 1, TOPIC_VEL, msg))
-    for heading in voyage.headings:
-        streams.append((heading.t_ns, 2, TOPIC_REFERENCE, reference_message(heading)))
+    for heading in voyage.headings:  # frame_id names the source, e.g. heading_iihdg
+        frame = f"heading_{heading.source.lower()}"
+        streams.append((heading.t_ns, 2, TOPIC_REFERENCE, reference_message(heading, frame)))
     for source, items in voyage.other_headings.items():
         topic = f"{TOPIC_REFERENCE}/{source.lower()}"
         for heading in items:

@@ -68,6 +68,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from .replay import replay
 
     output = check_bag("--output", args.output, args.overwrite)
+    if not os.path.exists(args.bag):  # before an old output is removed
+        raise ParameterError(f"{args.bag}: no such bag")
     config = PipelineConfig.from_mapping(_node_parameters(args.params_file, _compass_overrides(args)))
     config.compass_parameters()  # a bad compass file: one line, before the bag is created
     if args.overwrite:
@@ -81,6 +83,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
                 fix_topic=args.fix_topic,
                 vel_topic=args.vel_topic,
                 odom_topic=args.odom_topic,
+                diagnostics_period_s=check_range(
+                    "--diagnostics-period-s", args.diagnostics_period_s, 0.0, 1e7, unit=" s"
+                ),
                 progress=progress.update,
             )
     except BagError as error:
@@ -213,6 +218,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fix-topic", default=TOPIC_FIX, help="NavSatFix topic in the bag")
     p.add_argument("--vel-topic", default=TOPIC_VEL, help="TwistStamped (ENU) topic in the bag")
     p.add_argument("--odom-topic", default=TOPIC_ODOM, help="Odometry topic (--velocity-source odom)")
+    p.add_argument(
+        "--diagnostics-period-s",
+        type=float,
+        default=0.0,
+        help="keep one diagnostics message per period (smaller bags); 0 keeps all",
+    )
     _add_node_options(p)
     p.set_defaults(func=cmd_replay)
 

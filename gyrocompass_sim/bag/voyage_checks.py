@@ -322,7 +322,8 @@ def load_reference(path: str | Path) -> Reference | None:
     for message in read_bag(path, topics=[name]):
         frame = deserialize(message).header.frame_id
         break
-    return Reference(a[:, 0], a[:, 1], frame or TOPIC_REFERENCE)
+    source = frame[len("heading_") :].upper() if frame.startswith("heading_") else frame  # e.g. IIHDG
+    return Reference(a[:, 0], a[:, 1], source or TOPIC_REFERENCE)
 
 
 def _angle_interp(t: np.ndarray, tp: np.ndarray, angles: np.ndarray) -> np.ndarray:
