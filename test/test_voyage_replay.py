@@ -270,7 +270,12 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 def test_design_latitude_without_epsilon_is_one_line_saying_what_to_pass(tmp_path):
     result = cli(
-        "replay", str(tmp_path / "none"), "--output", str(tmp_path / "o"), "--design-latitude-deg", "-22"
+        "replay",
+        str(ROOT / "bags" / "lake_geneva_in"),
+        "--output",
+        str(tmp_path / "o"),
+        "--design-latitude-deg",
+        "-22",
     )
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "beyond 46.84° N or S" in result.stderr and "default, 60°" in result.stderr
