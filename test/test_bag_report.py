@@ -47,3 +47,48 @@ def test_flagged_spans_grouped():
     t = np.arange(0.0, 100.0, 1.0)
     flagged = np.array([10.0, 11.0, 12.0, 50.0, 51.0])
     assert _flagged_spans(t, flagged) == [(9.5, 12.5), (49.5, 51.5)]
+
+
+def _recording(v_east: np.ndarray, v_north: np.ndarray, t: np.ndarray):
+    from gyrocompass_sim.bag.compare import Recording
+
+    empty = np.zeros(0)
+    return Recording(
+        path=Path("synthetic"),
+        fix_t=t,
+        latitude=np.full(t.size, math.radians(46.5)),
+        vel_t=t,
+        v_east=v_east,
+        v_north=v_north,
+        dev_t=t,
+        alpha_star=np.zeros(t.size),
+        ballistic=np.zeros(t.size),
+        total=np.zeros(t.size),
+        diag_t=empty,
+        diag={},
+        meta={},
+    )
+
+
+def test_input_noise_from_third_differences_separates_measured_from_simulated_inputs():
+    """σ_v of white noise added to the paper's 1°/s turn at 1 Hz is recovered (third differences, robust), the
+    noise-free turn reads ~0, and only the noisy one counts as measured inputs (α* tolerance 2e-5 rad)."""
+    from gyrocompass_sim.bag.compare import TOLERANCES
+    from gyrocompass_sim.bag.voyage_checks import input_noise, measured_inputs
+    from gyrocompass_sim.core import roitenberg1964
+
+    t = np.arange(0.0, 1800.0, 1.0)
+    course = math.radians(90.0) - 0.01745 * t
+    clean_e, clean_n = 15.0 * np.sin(course), 15.0 * np.cos(course)
+    rng = np.random.default_rng(7)
+    sigma = 0.05
+    noisy = _recording(
+        clean_e + sigma * rng.standard_normal(t.size), clean_n + sigma * rng.standard_normal(t.size), t
+    )
+    clean = _recording(clean_e, clean_n, t)
+    assert input_noise(noisy) == pytest.approx(sigma, rel=0.1)
+    assert input_noise(clean) < 1e-4
+    params = roitenberg1964(math.radians(60.0))
+    tolerance = TOLERANCES["velocity_deviation_rad"][0]
+    assert measured_inputs(noisy, params, tolerance)[0]
+    assert not measured_inputs(clean, params, tolerance)[0]
