@@ -376,3 +376,16 @@ def test_sample_bag_lake_geneva_compares_as_its_stored_report(tmp_path):
         assert fresh[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
     # the flags are the log's: its 35 RMC gaps of 3-6 s are 2.3 % of it, the 0.5 Hz ticks round up to 3 %
     assert 0.023 < fresh["flagged_fraction"] < 0.035
+
+
+def test_input_timeout_changed_at_run_time_moves_the_gap_rule():
+    """The node's set-parameters path (configure): a longer input_timeout_s makes a 4 s silence no gap."""
+    sensor = CompassSensor(PipelineConfig())
+    for s in [*range(0, 20), *range(23, 40)]:
+        sensor.take_velocity(VelSample(s * NS, 1.0, 2.0), INPUT_VEL, s * NS)
+    assert sensor.estimator.max_gap_s == 2.0
+    assert not sensor.estimator.estimate_at(21 * NS).ready
+    sensor.configure(sensor.config.replace(input_timeout_s=10.0))
+    assert sensor.estimator.max_gap_s == 10.0
+    fit = sensor.estimator.estimate_at(21 * NS)
+    assert fit.ready and (fit.v_east, fit.v_north) == pytest.approx((1.0, 2.0), abs=1e-12)
