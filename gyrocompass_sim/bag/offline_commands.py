@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from ..core.params import ParameterError, check_range, read_yaml, resolve
@@ -67,6 +68,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from .replay import replay
 
     output = check_bag("--output", args.output, args.overwrite)
+    if not os.path.exists(args.bag):  # before an old output is removed
+        raise ParameterError(f"{args.bag}: no such bag")
     config = PipelineConfig.from_mapping(_node_parameters(args.params_file, _compass_overrides(args)))
     config.compass_parameters()  # a bad compass file: one line, before the bag is created
     if args.overwrite:
@@ -80,6 +83,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
                 fix_topic=args.fix_topic,
                 vel_topic=args.vel_topic,
                 odom_topic=args.odom_topic,
+                diagnostics_period_s=check_range(
+                    "--diagnostics-period-s", args.diagnostics_period_s, 0.0, 1e7, unit=" s"
+                ),
                 progress=progress.update,
             )
     except BagError as error:
@@ -98,6 +104,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     report_dir = check_folder("--report", args.report, args.overwrite)
     if args.compass is not None:
         resolve(args.compass)  # a bad compass name or file: one line, before reading the bags
+    if args.reference is not None and not os.path.exists(args.reference):
+        raise ParameterError(f"--reference {args.reference}: no such bag")
     try:
         report = compare(
             args.bags,
@@ -105,6 +113,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             torque_psd_z=args.torque_psd or 0.0,
             fix_topic=args.fix_topic,
             vel_topic=args.vel_topic,
+            reference=args.reference,
         )
     except BagError as error:
         raise ParameterError(str(error)) from None
@@ -209,6 +218,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fix-topic", default=TOPIC_FIX, help="NavSatFix topic in the bag")
     p.add_argument("--vel-topic", default=TOPIC_VEL, help="TwistStamped (ENU) topic in the bag")
     p.add_argument("--odom-topic", default=TOPIC_ODOM, help="Odometry topic (--velocity-source odom)")
+    p.add_argument(
+        "--diagnostics-period-s",
+        type=float,
+        default=0.0,
+        help="keep one diagnostics message per period (smaller bags); 0 keeps all",
+    )
     _add_node_options(p)
     p.set_defaults(func=cmd_replay)
 
@@ -221,6 +236,13 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-psd", type=float, default=None, help="M_z intensity of a random-torque set")
     p.add_argument("--fix-topic", default=TOPIC_FIX, help="NavSatFix topic in the bag")
     p.add_argument("--vel-topic", default=TOPIC_VEL, help="TwistStamped (ENU) topic in the bag")
+    p.add_argument(
+        "--reference",
+        default=None,
+        metavar="BAG",
+        help="bag with the log's own heading on heading/reference (an imported bag; default: the compared "
+        "bag, if it has one)",
+    )
     p.add_argument("--overwrite", action="store_true", help="write into an existing --report folder")
     p.set_defaults(func=cmd_compare)
 
