@@ -31,9 +31,8 @@ from .params import CompassParameters, ParameterError, check_range
 
 ENGINES = ("auto", "numba", "numpy")
 N_STATE = 5
-"""Rows of a batch state: the angles α, β, γ, δ (rows 0..3) and the latitude φ (the last row). A model
-with more states (damping, issue 8) adds rows before φ: the kernel's tuples in ``_rates``/``_rk4`` and
-the row loops then grow with it; the host code here only uses N_STATE and the last row for φ."""
+"""Rows of an undamped batch state: the angles α, β, γ, δ (rows 0..3) and the latitude φ (the last row).
+A damped batch has 7: b_ns, b_ew (DAMPING.md (D.2)) before φ."""
 
 
 @dataclass(frozen=True)
@@ -175,12 +174,14 @@ class BatchResult:
 
     Attributes:
         t_final: the last grid time [s]. steps: number of grid steps. step: the grid step [s].
-        state: (5, N) final α, β, γ, δ, φ. x_final: (4, N) final x1..x4 of (4.1).
+        state: (5, N) final α, β, γ, δ, φ, or (7, N) α, β, γ, δ, b_ns, b_ew, φ in a damped batch.
+        x_final: (4, N) final x1..x4 of (4.1).
         max_abs_x1: max |x1| over the grid times [rad]. rms_x1: sqrt(mean x1²) over t_0..t_n [rad].
         max_abs_alpha_star: max |α*| over the grid times [rad]. time_above: Δt·#{k ≥ 1 : |x1(t_k)| >
         threshold} [s]. threshold: that threshold [rad]. failed: bool. failure: reason or None.
-        record_t: recording times [s] (or empty); record_state: (n_rec, 5, N) states there (or None);
-        engine: the engine that ran.
+        record_t: recording times [s] (or empty); record_state: (n_rec, rows, N) states there (or None);
+        engine: the engine that ran. settle_time: ISO 22090-1 settling time of x1 [s] (NaN: not
+        settled in the run), or None unless asked for.
     """
 
     t_final: float
@@ -198,8 +199,8 @@ class BatchResult:
     record_t: np.ndarray
     record_state: np.ndarray | None
     engine: str
-    _constants: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
-    _manoeuvres: tuple[Manoeuvre, ...] = field(repr=False, default=())
+    settle_time: np.ndarray | None = None
+    _constants: dict[str, Any] = field(repr=False, default_factory=dict)
 
     def record_x(self) -> np.ndarray:
         """x1..x4 of (4.1) at the recording times, shape (n_rec, 4, N) [rad] (α*, δ* at current V, φ)."""
@@ -207,7 +208,7 @@ class BatchResult:
             raise ParameterError("record_interval was not set: nothing was recorded")
         out = np.empty((len(self.record_t), 4, self.record_state.shape[2]))
         for k, t in enumerate(self.record_t):
-            out[k] = _deviations(self.record_state[k], float(t), self._constants, self._manoeuvres)
+            out[k] = _deviations(self.record_state[k], float(t), self._constants)
         return out
 
 
@@ -285,37 +286,167 @@ def housing_equilibrium_array(
     return out
 
 
-def _velocity_arrays(t: float, c: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-    """(v_E, v_N, v_E', v_N') of every trajectory at time t (vectorised :meth:`Manoeuvre.velocity`)."""
-    on_s = t >= c["speed_start"]
-    speed = np.where(
-        on_s, c["speed"] + c["speed_rate"] * (np.minimum(t, c["speed_end"]) - c["speed_start"]), c["speed"]
-    )
-    dv = np.where(on_s & (t < c["speed_end"]), c["speed_rate"], 0.0)
-    on_c = t >= c["turn_start"]
-    course = np.where(
-        on_c, c["course"] + c["turn_rate"] * (np.minimum(t, c["turn_end"]) - c["turn_start"]), c["course"]
-    )
-    dpsi = np.where(on_c & (t < c["turn_end"]), c["turn_rate"], 0.0)
+@dataclass(frozen=True)
+class _Pieces:
+    """The motion of every trajectory as pieces on which speed and course are linear in t (PHYSICS.md §3).
+
+    ``table`` (N_MOT, P): the pieces' columns (``_batch_kernel.MOT_*``); ``start`` (N, M) the start
+    times of trajectory i's pieces (+inf past its last) and ``index`` (N, M) their columns in ``table``;
+    ``breaks[i]`` the times in (0, duration) where trajectory i changes piece (sorted).
+    """
+
+    table: np.ndarray
+    start: np.ndarray
+    index: np.ndarray
+    breaks: list[list[float]]
+
+    def at(self, t: float) -> np.ndarray:
+        """The column in ``table`` of each trajectory's piece at time t [s] (the one starting last ≤ t)."""
+        count = np.count_nonzero(self.start <= t, axis=1)
+        return self.index[np.arange(len(count)), np.maximum(count - 1, 0)]
+
+
+def _formula(scenario: Scenario, a: float) -> tuple[float, float, float, float, float, float]:
+    """(s, s', t_s, c, c', t_c) of the piece of ``scenario`` that starts at time a [s] and runs to its next
+    breakpoint: speed s + s'·(t − t_s) and course c + c'·(t − t_c), the arithmetic of the scenario's own
+    ``velocity`` (so the batch sees the same numbers as :func:`.integrate.simulate`)."""
+    if isinstance(scenario, Manoeuvre):
+        m = scenario
+        speed: tuple[float, float, float] = (m.speed, 0.0, 0.0)
+        if a >= m.speed_start:
+            speed = (
+                (m.speed, m.speed_rate, m.speed_start)
+                if a < m.speed_end
+                else (m.speed + m.speed_rate * (m.speed_end - m.speed_start), 0.0, 0.0)
+            )
+        course: tuple[float, float, float] = (m.course, 0.0, 0.0)
+        if a >= m.turn_start:
+            course = (
+                (m.course, m.turn_rate, m.turn_start)
+                if a < m.turn_end
+                else (m.course + m.turn_rate * (m.turn_end - m.turn_start), 0.0, 0.0)
+            )
+        return (*speed, *course)
+    if isinstance(scenario, SteadyCourse):
+        return scenario.speed, 0.0, 0.0, scenario.course, 0.0, 0.0
+    if isinstance(scenario, Circulation):
+        if a < scenario.start_time:
+            return scenario.speed, 0.0, 0.0, scenario.initial_course, 0.0, 0.0
+        return scenario.speed, 0.0, 0.0, scenario.initial_course, -scenario.turn_rate, scenario.start_time
+    if isinstance(scenario, LegSequence):
+        segment = None
+        for candidate in scenario._segments:
+            if a >= candidate.t0:
+                segment = candidate
+        if segment is None:
+            return scenario.initial_speed, 0.0, 0.0, scenario.initial_course, 0.0, 0.0
+        s = segment
+        speed = (
+            (s.speed0, s.speed_rate, s.t0)
+            if a < s.speed_t1
+            else (s.speed0 + s.speed_rate * (s.speed_t1 - s.t0), 0.0, 0.0)
+        )
+        course = (
+            (s.course0, s.course_rate, s.t0)
+            if a < s.course_t1
+            else (s.course0 + s.course_rate * (s.course_t1 - s.t0), 0.0, 0.0)
+        )
+        return (*speed, *course)
+    raise ParameterError(f"scenario {type(scenario).__name__} has no batch form")
+
+
+def _pieces(
+    scenarios: Sequence[Scenario], valves: Sequence[Any], duration: float, step: float
+) -> _Pieces:
+    """The pieces of every trajectory's motion and valve (:func:`.damping.valve_schedule` of its valve,
+    None for an undamped compass) over [0, duration], computed once per distinct (scenario, valve)."""
+    from .damping import valve_open_at, valve_schedule
+
+    columns: list[tuple[float, ...]] = []
+    groups: dict[Any, tuple[list[float], list[int], list[float]]] = {}
+    per_traj: list[tuple[list[float], list[int], list[float]]] = []
+    for scenario, valve in zip(scenarios, valves, strict=True):
+        key = (scenario, valve)
+        if key not in groups:
+            edges = set(scenario.breakpoints(duration))
+            schedule: list[tuple[float, float]] = []
+            if valve is not None:
+                schedule = valve_schedule(valve, scenario, duration, resolution=min(1.0, step))
+                edges.update(e for iv in schedule for e in iv if 0.0 < e < duration)
+            breaks = sorted(t for t in edges if 0.0 < t < duration)
+            starts = [0.0, *breaks]
+            index = []
+            for a in starts:
+                index.append(len(columns))
+                s0, sr, ts, c0, cr, tc = _formula(scenario, a)
+                open_ = 1.0 if valve is None or valve_open_at(schedule, a) else 0.0
+                columns.append((s0, sr, ts, c0, cr, tc, open_))
+            groups[key] = (starts, index, breaks)
+        per_traj.append(groups[key])
+    cols = np.array(columns, dtype=float).T  # rows s, s', t_s, c, c', t_c, valve
+    table = np.empty((11, cols.shape[1]))  # _batch_kernel.N_MOT rows
+    table[:6] = cols[:6]
+    half, full = cols[4] * (0.5 * step), cols[4] * step
+    table[6], table[7], table[8], table[9] = np.sin(half), np.cos(half), np.sin(full), np.cos(full)
+    table[10] = cols[6]
+    m = max(len(g[0]) for g in per_traj)
+    start = np.full((len(per_traj), m), np.inf)
+    index = np.zeros((len(per_traj), m), dtype=np.int64)
+    for i, (starts, idx, _) in enumerate(per_traj):
+        start[i, : len(starts)] = starts
+        index[i, : len(idx)] = idx
+        index[i, len(idx) :] = idx[-1]
+    return _Pieces(table, start, index, [g[2] for g in per_traj])
+
+
+def _velocity_arrays(t: float, c: dict[str, Any]) -> tuple[np.ndarray, ...]:
+    """(v_E, v_N, v_E', v_N') of every trajectory at time t (its piece there; the arithmetic of
+    :func:`.motion._course_velocity`)."""
+    pieces: _Pieces = c["_pieces"]
+    q = pieces.at(t)
+    s0, sr, ts, c0, cr, tc = (pieces.table[r, q] for r in range(6))
+    v = s0 + sr * (t - ts)
+    course = c0 + cr * (t - tc)
     s, co = np.sin(course), np.cos(course)
-    return speed * s, speed * co, dv * s + speed * co * dpsi, dv * co - speed * s * dpsi
+    return v * s, v * co, sr * s + v * co * cr, sr * co - v * s * cr
 
 
-def _deviations(
-    state: np.ndarray,
-    t: float,
-    c: dict[str, np.ndarray],
-    manoeuvres: Sequence[Manoeuvre],  # noqa: ARG001
-) -> np.ndarray:
-    """x1..x4 (4.1) of states (5, N) at time t: α* (3.3) and δ* (4.2) at the current V and φ."""
+def _deviations(state: np.ndarray, t: float, c: dict[str, Any]) -> np.ndarray:
+    """x1..x4 (4.1) of states (rows α, β, γ, δ, …, φ last; N columns) at time t: α* (3.3) and δ* (4.2)
+    at the current V and φ."""
     ve, vn, _, _ = _velocity_arrays(t, c)
-    v_abs_e = c["radius"] * c["rotation_rate"] * np.cos(state[4]) + ve
+    v_abs_e = c["radius"] * c["rotation_rate"] * np.cos(state[-1]) + ve
     alpha_star = np.arctan2(vn, v_abs_e)
     delta_star = housing_equilibrium_array(
         np.hypot(v_abs_e, vn), c["two_b"], c["kappa"], c["epsilon"], c["radius"]
     )
     x1 = np.remainder(state[0] - alpha_star + np.pi, 2 * np.pi) - np.pi
     return np.vstack([x1, state[1], state[2], state[3] - delta_star])
+
+
+def _constants(params_l: Sequence[CompassParameters], fixed_latitude: bool) -> dict[str, Any]:
+    """Per-trajectory constants as arrays (SI); the damping ones are zero for an undamped compass."""
+    damp = [p.damping for p in params_l]
+    lp = np.array([p.pendulous_moment for p in params_l])
+    c: dict[str, Any] = {
+        "two_b": np.array([p.angular_momentum for p in params_l]),
+        "kappa": np.array([p.spring_constant for p in params_l]),
+        "lp": lp,
+        "lm": np.array([p.pendulous_mass_offset for p in params_l]),
+        "epsilon": np.array([p.epsilon for p in params_l]),
+        "radius": np.array([p.earth.radius for p in params_l]),
+        "rotation_rate": np.array([p.earth.rotation_rate for p in params_l]),
+        "lat_limit": np.array([p.latitude_limit for p in params_l]),
+        "lat_on": np.full(len(params_l), 0.0 if fixed_latitude else 1.0),
+        # (D.2)–(D.4): P_ns = k_ns lP, P_ew = k_ew lP, k_t lP, 1/τ, g, apparent driver
+        "p_ns": np.array([d.k_ns if d else 0.0 for d in damp]) * lp,
+        "p_ew": np.array([d.k_ew if d else 0.0 for d in damp]) * lp,
+        "p_tilt": np.array([d.k_t if d else 0.0 for d in damp]) * lp,
+        "inv_tau": np.array([1.0 / d.tau if d else 0.0 for d in damp]),
+        "gravity": np.array([p.earth.gravity for p in params_l]),
+        "apparent": np.array([1.0 if d is not None and d.driver == "apparent" else 0.0 for d in damp]),
+    }
+    return c
 
 
 def integrate_batch(
@@ -332,16 +463,28 @@ def integrate_batch(
     threshold: float = math.radians(1.0 / 60.0),
     record_interval: float | None = None,
     initial_state: np.ndarray | None = None,
+    valve: Any = None,
+    settle: bool = False,
     engine: str = "auto",
+    block: int = 2048,
 ) -> BatchResult:
     """Integrate N trajectories of (1.25) with RK4 on the grid t_k = k·step up to ``duration`` [s].
 
-    Each of ``params``, ``latitude`` [rad], ``manoeuvre``, ``start`` (``zero`` | ``steady``, §6),
-    ``torque_psd`` (S_M per axis (M_ζ, M_x*, M_z, M_y1) [N²·m²·s]) and ``seed`` is one value for all
-    or one per trajectory. ``threshold`` [rad] is the |x1| level of ``time_above``. ``initial_state``
-    (5, N) overrides ``start``. A trajectory that becomes non-finite or reaches the latitude limit is
-    marked failed with its reason; the others complete. ``duration`` must be a whole number of steps.
+    Each of ``params``, ``latitude`` [rad], ``manoeuvre`` (a :class:`Manoeuvre`, or a
+    :class:`.motion.SteadyCourse`, :class:`.motion.Circulation` or :class:`.motion.LegSequence` with any
+    number of legs), ``start`` (``zero`` | ``steady``, §6), ``torque_psd`` (S_M per axis (M_ζ, M_x*,
+    M_z, M_y1) [N²·m²·s]), ``seed`` and ``valve`` (a :class:`.damping.Valve`, default open) is one
+    value for all or one per trajectory. A damped compass (``params.damping``) integrates the six states
+    of DAMPING.md with the oil and valve of :func:`.integrate.simulate`; if any trajectory is damped the
+    state has 7 rows (α, β, γ, δ, b_ns, b_ew, φ), the undamped ones with zero oil, else 5 (α, β, γ, δ, φ).
+    ``threshold`` [rad] is the |x1| level of ``time_above``. ``initial_state`` (rows as the state, N)
+    overrides ``start``. ``settle`` adds the ISO 22090-1 settling time of x1 (readings every 30 min,
+    :mod:`.settle`; 1800 s must be a whole number of steps). A trajectory that becomes non-finite or
+    reaches the latitude limit is marked failed with its reason; the others complete. ``duration`` must
+    be a whole number of steps. ``block``: trajectories per cache block of the compiled engine.
     """
+    from .damping import Valve
+
     if engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r} is not one of {', '.join(ENGINES)}")
     if engine == "auto":
@@ -352,51 +495,40 @@ def integrate_batch(
     if abs(n_steps * step - duration) > 1e-9 * max(1.0, duration):
         raise ParameterError(f"duration = {duration!r} s is not a whole number of steps of {step!r} s")
     threshold = check_range("threshold", threshold, 0.0, None, unit=" rad")
-    n = _batch_size(params, latitude, manoeuvre, start, torque_psd, seed)
+    block = int(check_range("block", block, 1, 1 << 20))
+    n = _batch_size(params, latitude, manoeuvre, start, torque_psd, seed, valve)
     params_l = _broadcast("params", params, n)
-    for p in params_l:
-        if p.damping is not None:  # the kernel is the undamped (1.25): refuse rather than drop the oil
-            raise ParameterError(
-                f"compass {p.name!r} is damped; the batch kernel integrates the undamped (1.25)"
-            )
     lat_l = [float(v) for v in _broadcast("latitude", latitude, n)]
-    man_l = tuple(Manoeuvre.from_scenario(m) for m in _broadcast("manoeuvre", manoeuvre, n))
+    man_l = tuple(_broadcast("manoeuvre", manoeuvre, n))
+    for m in man_l:
+        _formula(m, 0.0)  # raises for a scenario without a batch form
     start_l = _broadcast("start", start, n)
     psd_l = [check_torque_psd(p) for p in _broadcast("torque_psd", torque_psd, n)]
     seed_l = _broadcast("seed", seed, n)
+    valve_l = [
+        (v if v is not None else Valve()) if p.damping is not None else None
+        for p, v in zip(params_l, _broadcast("valve", valve, n), strict=True)
+    ]
     for p, lat in zip(params_l, lat_l, strict=True):
         p.check_latitude(lat, "latitude")
+    damped = any(p.damping is not None for p in params_l)
+    ns = 7 if damped else N_STATE
+    read_every = 0
+    if settle:
+        from .settle import ISO_READING_INTERVAL
 
-    c = {
-        "two_b": np.array([p.angular_momentum for p in params_l]),
-        "kappa": np.array([p.spring_constant for p in params_l]),
-        "lp": np.array([p.pendulous_moment for p in params_l]),
-        "lm": np.array([p.pendulous_mass_offset for p in params_l]),
-        "epsilon": np.array([p.epsilon for p in params_l]),
-        "radius": np.array([p.earth.radius for p in params_l]),
-        "rotation_rate": np.array([p.earth.rotation_rate for p in params_l]),
-        "lat_limit": np.array([p.latitude_limit for p in params_l]),
-    }
-    for name in (
-        "speed",
-        "course",
-        "speed_rate",
-        "speed_start",
-        "speed_end",
-        "turn_rate",
-        "turn_start",
-        "turn_end",
-    ):
-        c[name] = np.array([getattr(m, name) for m in man_l], dtype=float)
-    c["lat_on"] = np.full(n, 0.0 if fixed_latitude else 1.0)
+        read_every = round(ISO_READING_INTERVAL / step)
+        if abs(read_every * step - ISO_READING_INTERVAL) > 1e-9 * ISO_READING_INTERVAL:
+            raise ParameterError(f"settle needs 1800 s to be a whole number of steps; step = {step!r} s")
 
+    c = _constants(params_l, fixed_latitude)
+    c["_pieces"] = _pieces(man_l, valve_l, duration, step)
     if initial_state is None:
-        state = _initial_states(params_l, lat_l, man_l, start_l)
+        state = _initial_states(params_l, lat_l, man_l, start_l, ns)
     else:
-        state = np.array(initial_state, dtype=float).reshape(N_STATE, n).copy()
+        state = np.array(initial_state, dtype=float).reshape(ns, n).copy()
     t_grid = np.arange(n_steps + 1) * step
     t_left = np.nextafter(t_grid[1:], t_grid[:-1])
-    events = _events(man_l, t_grid, duration)
     psd = np.array(psd_l).T.copy()  # (4, N)
     noisy_traj = np.flatnonzero(psd.any(axis=0))
     record_every = 0
@@ -404,12 +536,15 @@ def integrate_batch(
         check_range("record_interval", record_interval, step, duration, unit=" s")
         record_every = max(1, round(record_interval / step))
     n_rec = n_steps // record_every if record_every else 0
-    record = np.empty((n_rec + 1, N_STATE, n)) if record_every else np.empty((0, N_STATE, n))
+    record = np.empty((n_rec + 1, ns, n)) if record_every else np.empty((0, ns, n))
     if record_every:
         record[0] = state
-    x0 = _deviations(state, 0.0, c, man_l)
+    readings = np.empty((n_steps // read_every + 1 if read_every else 0, n))
+    x0 = _deviations(state, 0.0, c)
+    if read_every:
+        readings[0] = x0[0]
     ve0, vn0, _, _ = _velocity_arrays(0.0, c)
-    alpha_star0 = np.arctan2(vn0, c["radius"] * c["rotation_rate"] * np.cos(state[4]) + ve0)
+    alpha_star0 = np.arctan2(vn0, c["radius"] * c["rotation_rate"] * np.cos(state[-1]) + ve0)
     metrics = np.zeros((4, n))
     metrics[0] = np.abs(x0[0])
     metrics[1] = x0[0] ** 2
@@ -417,10 +552,11 @@ def integrate_batch(
     fail_step = np.full(n, -1, dtype=np.int64)
 
     rngs = {int(i): np.random.default_rng(seed_l[i]) for i in noisy_traj}
-    block = max(1, min(n_steps, int(32e6 // (32 * max(1, len(noisy_traj)))))) if len(noisy_traj) else n_steps
-    ev_pos, rec_pos = 0, 1
-    for k0 in range(0, n_steps, block):
-        count = min(block, n_steps - k0)
+    chunk = max(1, min(n_steps, int(32e6 // (32 * max(1, len(noisy_traj)))))) if len(noisy_traj) else n_steps
+    run = _Run(state, c, psd, t_grid, t_left, threshold, metrics, fail_step, record_every, record,
+               read_every, readings, block)  # fmt: skip
+    for k0 in range(0, n_steps, chunk):
+        count = min(chunk, n_steps - k0)
         if len(noisy_traj):
             drawn = np.empty((len(noisy_traj), count, 4))
             for row, rng in enumerate(rngs.values()):
@@ -429,24 +565,17 @@ def integrate_batch(
             normals[:, :, noisy_traj] = drawn.transpose(1, 2, 0)
         else:
             normals = np.zeros((count, 0, 0))
-        step_h = np.diff(t_grid[k0 : k0 + count + 1])
         if engine == "numba":
-            ev_pos, rec_pos = _advance_numba(
-                state, c, psd, normals, t_grid, t_left, k0, count, step_h, events, ev_pos, threshold,
-                metrics, fail_step, record_every, record, rec_pos,
-            )  # fmt: skip
+            run.advance_numba(normals, k0, count)
         else:
-            ev_pos, rec_pos = _advance_numpy(
-                state, c, psd, normals, t_grid, t_left, k0, count, events, ev_pos, threshold,
-                metrics, fail_step, record_every, record, rec_pos,
-            )  # fmt: skip
+            run.advance_numpy(normals, k0, count)
 
     t_final = float(t_grid[-1])
-    x_final = _deviations(state, t_final, c, man_l)
+    x_final = _deviations(state, t_final, c)
     failure: list[str | None] = [None] * n
     for i in np.flatnonzero(fail_step >= 0):
         t_fail = float(t_grid[fail_step[i] + 1])
-        if np.isfinite(state[4, i]) and abs(state[4, i]) >= c["lat_limit"][i]:
+        if np.isfinite(state[-1, i]) and abs(state[-1, i]) >= c["lat_limit"][i]:
             failure[i] = (
                 f"latitude reached the limit ±{math.degrees(c['lat_limit'][i]):g}° at t = {t_fail:g} s"
             )
@@ -471,22 +600,44 @@ def integrate_batch(
         record_t=np.arange(len(record)) * record_every * step if record_every else np.empty(0),
         record_state=record if record_every else None,
         engine=engine,
+        settle_time=_iso_settle_times(readings) if read_every else None,
         _constants=c,
-        _manoeuvres=man_l,
     )
+
+
+def _iso_settle_times(readings: np.ndarray) -> np.ndarray:
+    """ISO 22090-1 §3.10 settling time [s] per trajectory from x1 readings every 30 min (rows from
+    switch-on): the time of the third reading of the first three within a band of 0.7° (as
+    :func:`.settle.iso_settling`); NaN where no such triple exists."""
+    from .settle import ISO_BAND, ISO_READING_INTERVAL
+
+    out = np.full(readings.shape[1], np.nan)
+    if readings.shape[0] < 3:
+        return out
+    r = np.unwrap(readings, axis=0)
+    triples = np.stack([r[:-2], r[1:-1], r[2:]])
+    inside = triples.max(axis=0) - triples.min(axis=0) <= ISO_BAND
+    first = np.argmax(inside, axis=0)
+    hit = inside.any(axis=0)
+    out[hit] = (first[hit] + 2) * ISO_READING_INTERVAL
+    return out
 
 
 def _initial_states(
     params_l: Sequence[CompassParameters],
     lat_l: Sequence[float],
-    man_l: Sequence[Manoeuvre],
+    man_l: Sequence[Scenario],
     start_l: Sequence[str],
+    ns: int = N_STATE,
 ) -> np.ndarray:
-    """Starts of §6 per trajectory, computed once per distinct (compass, latitude, velocity, mode)."""
+    """Starts of §6 per trajectory (as :func:`.integrate.simulate`: with damping the zero start has the
+    oil at rest for the unaccelerated motion, the steady start is the damped settled state (D.6)),
+    computed once per distinct (compass, latitude, velocity, mode)."""
+    from .damping import damped_steady_state, oil_at_rest
     from .equilibrium import steady_start, zero_start
 
     cache: dict[tuple, tuple[float, ...]] = {}
-    state = np.empty((N_STATE, len(params_l)))
+    state = np.zeros((ns, len(params_l)))
     for i, (p, lat, m, mode) in enumerate(zip(params_l, lat_l, man_l, start_l, strict=True)):
         if mode not in ("zero", "steady"):
             raise ParameterError(f"start = {mode!r} is not one of zero, steady")
@@ -494,121 +645,227 @@ def _initial_states(
         key = (p, lat, v.v_east, v.v_north, v.a_east, v.a_north, mode)
         if key not in cache:
             motion = MotionInput(lat, v.v_east, v.v_north, v.a_east, v.a_north)
-            cache[key] = zero_start(motion, p) if mode == "zero" else steady_start(motion, p)
-        state[:4, i] = cache[key]
-        state[4, i] = lat
+            if p.damping is None:
+                cache[key] = zero_start(motion, p) if mode == "zero" else steady_start(motion, p)
+            elif mode == "zero":
+                cache[key] = oil_at_rest(zero_start(motion, p), MotionInput(lat, v.v_east, v.v_north), p)
+            else:
+                cache[key] = damped_steady_state(motion, p)
+        values = cache[key]
+        state[:4, i] = values[:4]
+        if ns == 7 and len(values) == 6:
+            state[4:6, i] = values[4:6]
+        state[-1, i] = lat
     return state
 
 
 @dataclass(frozen=True)
 class _Events:
-    """Substeps of trajectories whose grid step holds a breakpoint, sorted by (step, trajectory)."""
+    """Substeps of trajectories whose grid step holds a breakpoint, and the piece switches at grid steps,
+    each sorted by (block, step, trajectory); ``*_ptr[:, b]`` the next and end entries of block b."""
 
     step: np.ndarray
     traj: np.ndarray
     t0: np.ndarray
     t1: np.ndarray
     t1_left: np.ndarray
+    piece: np.ndarray
+    ptr: np.ndarray
+    sw_step: np.ndarray
+    sw_traj: np.ndarray
+    sw_piece: np.ndarray
+    sw_ptr: np.ndarray
 
 
-def _events(man_l: Sequence[Manoeuvre], t_grid: np.ndarray, duration: float) -> _Events:
-    rows: list[tuple[int, int, float, float]] = []
-    for i, m in enumerate(man_l):
+def _block_pointers(traj: np.ndarray, n: int, block: int) -> np.ndarray:
+    n_blocks = (n + block - 1) // block
+    bounds = np.searchsorted(traj // block, np.arange(n_blocks + 1), side="left")
+    return np.ascontiguousarray(np.vstack([bounds[:-1], bounds[1:]]).astype(np.int64))
+
+
+def _events(pieces: _Pieces, t_grid: np.ndarray, block: int) -> _Events:
+    """Where each trajectory changes piece: on a grid time t_k (a switch before step k) or inside a step
+    (the step split into substeps at its breakpoints, and a switch at the next step)."""
+    rows: list[tuple[int, int, float, float, int]] = []
+    switches: list[tuple[int, int, int]] = []
+    n_grid = len(t_grid) - 1
+    for i, breaks in enumerate(pieces.breaks):
+        if not breaks:
+            continue
+        starts = pieces.start[i]
+        idx = pieces.index[i]
         by_step: dict[int, list[float]] = {}
-        for b in m.breakpoints(duration):
+        for b in breaks:
             k = int(np.searchsorted(t_grid, b, side="right")) - 1
-            if k < 0 or k >= len(t_grid) - 1 or t_grid[k] == b:
-                continue
-            by_step.setdefault(k, []).append(b)
+            if t_grid[k] != b:
+                by_step.setdefault(k, []).append(b)
+            k_switch = k if t_grid[k] == b else k + 1
+            if k_switch < n_grid:
+                switches.append((k_switch, i, int(idx[np.count_nonzero(starts <= t_grid[k_switch]) - 1])))
         for k, inner in sorted(by_step.items()):
             edges = [float(t_grid[k]), *sorted(set(inner)), float(t_grid[k + 1])]
-            rows.extend((k, i, a, b) for a, b in zip(edges[:-1], edges[1:], strict=True))
-    rows.sort(key=lambda r: (r[0], r[1]))
+            for a, b in zip(edges[:-1], edges[1:], strict=True):
+                rows.append((k, i, a, b, int(idx[np.count_nonzero(starts <= a) - 1])))
+    rows.sort(key=lambda r: (r[1] // block, r[0], r[1]))
+    switches = sorted(set(switches), key=lambda r: (r[1] // block, r[0], r[1]))
+    n = pieces.start.shape[0]
     step = np.array([r[0] for r in rows], dtype=np.int64)
     traj = np.array([r[1] for r in rows], dtype=np.int64)
     t0 = np.array([r[2] for r in rows], dtype=float)
     t1 = np.array([r[3] for r in rows], dtype=float)
-    return _Events(step, traj, t0, t1, np.nextafter(t1, t0))
+    sw_traj = np.array([r[1] for r in switches], dtype=np.int64)
+    return _Events(
+        step, traj, t0, t1, np.nextafter(t1, t0), np.array([r[4] for r in rows], dtype=np.int64),
+        _block_pointers(traj, n, block), np.array([r[0] for r in switches], dtype=np.int64), sw_traj,
+        np.array([r[2] for r in switches], dtype=np.int64), _block_pointers(sw_traj, n, block),
+    )  # fmt: skip
 
 
-_PAR_KEYS = ("two_b", "kappa", "lp", "lm", None, None, "radius", "rotation_rate", "lat_on", "lat_limit", None)
-_MOT_KEYS = (
-    "speed",
-    "course",
-    "speed_rate",
-    "speed_start",
-    "speed_end",
-    "turn_rate",
-    "turn_start",
-    "turn_end",
-)
-
-
-def _packed(c: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The (N_PAR, N) and (N_MOT, N) arrays of the compiled kernel."""
-    cached = c.get("_par")
-    if cached is not None:
-        return cached, c["_mot"]
-    n = len(c["two_b"])
-    par = np.empty((len(_PAR_KEYS), n))
-    for j, key in enumerate(_PAR_KEYS):
+def _packed(c: dict[str, Any]) -> np.ndarray:
+    """The (N_PAR, N) constants of the compiled kernel (rows ``_batch_kernel.PAR_*``)."""
+    keys = ("two_b", "kappa", "lp", "lm", None, None, "radius", "rotation_rate", "lat_on", None, "lat_limit",
+            "p_ns", "p_ew", "p_tilt", "inv_tau", "gravity", "apparent")  # fmt: skip
+    par = np.empty((len(keys), len(c["two_b"])))
+    for j, key in enumerate(keys):
         if key is not None:
             par[j] = c[key]
     par[4] = np.cos(c["epsilon"])
     par[5] = np.sin(c["epsilon"])
-    par[10] = 1.0 / c["radius"]
-    mot = np.ascontiguousarray(np.array([c[k] for k in _MOT_KEYS]))
-    c["_par"], c["_mot"] = par, mot
-    return par, mot
+    par[9] = 1.0 / c["radius"]
+    return par
 
 
-def _advance_numba(
-    state: np.ndarray,
-    c: dict[str, np.ndarray],
-    psd: np.ndarray,
-    normals: np.ndarray,
-    t_grid: np.ndarray,
-    t_left: np.ndarray,
-    k0: int,
-    count: int,
-    step_h: np.ndarray,
-    ev: _Events,
-    ev_pos: int,
-    threshold: float,
-    metrics: np.ndarray,
-    fail_step: np.ndarray,
-    record_every: int,
-    record: np.ndarray,
-    rec_pos: int,
-) -> tuple[int, int]:
-    from . import _batch_kernel as kernel
+class _Run:
+    """The state of one batch run between calls of the engines (chunks of steps)."""
 
-    par, mot = _packed(c)
-    n = state.shape[1]
-    if normals.shape[1]:
-        sigma = np.sqrt(psd / step_h[0])  # grid steps differ from step by rounding only
-    else:
-        sigma = np.zeros((4, n))
-        normals = np.zeros((count, 4, 1))
-    new = np.empty_like(state)
-    return kernel.advance(
-        state, new, par, mot, sigma, normals, t_grid, t_left, k0, count, ev.step, ev.traj, ev.t0, ev.t1,
-        ev.t1_left, ev_pos, threshold, metrics, fail_step, record_every, record, rec_pos,
-    )  # fmt: skip
+    def __init__(
+        self, state: np.ndarray, c: dict[str, Any], psd: np.ndarray, t_grid: np.ndarray,
+        t_left: np.ndarray, threshold: float, metrics: np.ndarray, fail_step: np.ndarray,
+        record_every: int, record: np.ndarray, read_every: int, readings: np.ndarray, block: int,
+    ) -> None:  # fmt: skip
+        self.state, self.c, self.psd, self.t_grid, self.t_left = state, c, psd, t_grid, t_left
+        self.threshold, self.metrics, self.fail_step = threshold, metrics, fail_step
+        self.record_every, self.record, self.read_every, self.readings = (
+            record_every, record, read_every, readings,
+        )  # fmt: skip
+        self.block = block
+        self.pieces: _Pieces = c["_pieces"]
+        self.events = _events(self.pieces, t_grid, block)
+        self._kernel: dict[str, np.ndarray] | None = None
+        self.ev_pos = 0
+
+    def advance_numba(self, normals: np.ndarray, k0: int, count: int) -> None:
+        from . import _batch_kernel as kernel
+
+        state, n = self.state, self.state.shape[1]
+        if self._kernel is None:
+            mot = np.ascontiguousarray(self.pieces.table[:, self.pieces.at(0.0)])
+            self._kernel = {
+                "par": _packed(self.c), "mot": mot, "new": np.empty_like(state),
+                "trig": np.vstack([np.sin(state[-1]), np.cos(state[-1])]), "tnew": np.empty((2, n)),
+                "vel": np.zeros((2, n)), "x1s": np.zeros(n), "flag": np.zeros(n), "mom": np.zeros((4, n)),
+            }  # fmt: skip
+        w = self._kernel
+        step_h = np.diff(self.t_grid[k0 : k0 + count + 1])
+        if normals.shape[1]:
+            sigma = np.sqrt(self.psd / step_h[0])  # grid steps differ from step by rounding only
+        else:
+            sigma = np.zeros((4, n))
+        ev = self.events
+        kernel.advance(
+            state, w["new"], w["trig"], w["tnew"], w["vel"], w["x1s"], w["flag"], w["mom"], w["par"], w["mot"],
+            self.pieces.table, sigma, normals, self.t_grid, self.t_left, k0, count, self.block,
+            ev.sw_step, ev.sw_traj, ev.sw_piece, ev.sw_ptr, ev.step, ev.traj, ev.t0, ev.t1, ev.t1_left,
+            ev.piece, ev.ptr, self.threshold, self.metrics, self.fail_step, self.record_every, self.record,
+            self.read_every, self.readings,
+        )  # fmt: skip
+
+    def advance_numpy(self, normals: np.ndarray, k0: int, count: int) -> None:
+        state, c, ev = self.state, self.c, self.events
+        n = state.shape[1]
+        zero = np.zeros(n)
+        order = np.lexsort((ev.traj, ev.step))  # by step, then trajectory
+        for s in range(count):
+            k = k0 + s
+            t, t1 = float(self.t_grid[k]), float(self.t_grid[k + 1])
+            h = t1 - t
+            if normals.shape[1]:
+                sig = np.sqrt(self.psd / h)
+                moments = tuple(sig[j] * normals[s, j] for j in range(4))
+            else:
+                moments = (zero, zero, zero, zero)
+            valve = self.pieces.table[10, self.pieces.at(t)]
+            new = _rk4_numpy(state, t, h, float(self.t_left[k]), c, moments, valve)
+            here = order[ev.step[order] == k]
+            for i in np.unique(ev.traj[here]):
+                y = state[:, i : i + 1]
+                m_i = tuple(np.array([m[i]]) for m in moments)
+                for e in here[ev.traj[here] == i]:
+                    t0 = float(ev.t0[e])
+                    q = int(ev.piece[e])
+                    y = _rk4_numpy(
+                        y, t0, float(ev.t1[e]) - t0, float(ev.t1_left[e]), c, m_i,
+                        self.pieces.table[10, q : q + 1], slice(i, i + 1), piece=q,
+                    )  # fmt: skip
+                new[:, i] = y[:, 0]
+            state[:] = new
+            ve, vn, _, _ = _velocity_arrays(t1, c)
+            alpha_star = np.arctan2(vn, c["radius"] * c["rotation_rate"] * np.cos(state[-1]) + ve)
+            x1 = np.remainder(state[0] - alpha_star + np.pi, 2 * np.pi) - np.pi
+            ax1 = np.abs(x1)
+            metrics = self.metrics
+            np.fmax(metrics[0], ax1, out=metrics[0])
+            metrics[1] += x1 * x1
+            np.fmax(metrics[2], np.abs(alpha_star), out=metrics[2])
+            metrics[3] += ax1 > self.threshold
+            with np.errstate(invalid="ignore"):
+                bad = ~(np.isfinite(state[0]) & np.isfinite(state[3]) & (np.abs(state[-1]) < c["lat_limit"]))
+            self.fail_step[bad & (self.fail_step < 0)] = k
+            if self.record_every and (k + 1) % self.record_every == 0:
+                self.record[(k + 1) // self.record_every] = state
+            if self.read_every and (k + 1) % self.read_every == 0:
+                self.readings[(k + 1) // self.read_every] = x1
 
 
 def _rates_numpy(
-    y: np.ndarray, t: float, c: dict[str, np.ndarray], moments: tuple, idx: Any = slice(None)
+    y: np.ndarray, t: float, c: dict[str, Any], moments: tuple, valve: np.ndarray, idx: Any = slice(None),
+    piece: int | None = None,
 ) -> np.ndarray:
-    """(α', β', γ', δ', φ') of trajectories ``idx`` at time t (arrays; the same formulas as the kernel)."""
+    """The rates of trajectories ``idx`` at time t (arrays; the formulas of :mod:`.dynamics` and
+    :mod:`.damping`); ``piece`` forces that piece of motion (a substep), else each one's piece at t."""
+    from .damping import DampingConstants, damped_rates_from_frame
+
     sub = {k: v[idx] for k, v in c.items() if not k.startswith("_")}
-    ve, vn, ae, an = _velocity_arrays(t, sub)
+    if piece is None:
+        ve, vn, ae, an = (v[idx] for v in _velocity_arrays(t, c))
+    else:
+        s0, sr, ts, c0, cr, tc = (c["_pieces"].table[r, piece : piece + 1] for r in range(6))
+        v = s0 + sr * (t - ts)
+        course = c0 + cr * (t - tc)
+        s, co = np.sin(course), np.cos(course)
+        ve, vn, ae, an = v * s, v * co, sr * s + v * co * cr, sr * co - v * s * cr
     frame = frame_and_acceleration(
-        y[4], ve, vn, ae, an, 0.0, 0.0, sub["radius"], sub["rotation_rate"], np.sin, np.cos
+        y[-1], ve, vn, ae, an, 0.0, 0.0, sub["radius"], sub["rotation_rate"], np.sin, np.cos
     )
     constants = _ArrayConstants(sub)
-    rates = rates_from_frame(y[0], y[1], y[2], y[3], frame, constants, moments, np.sin, np.cos)  # type: ignore[arg-type]
-    return np.vstack([*rates, sub["lat_on"] * vn / sub["radius"]])
+    lat_rate = sub["lat_on"] * vn / sub["radius"]
+    if y.shape[0] == N_STATE:
+        rates = rates_from_frame(y[0], y[1], y[2], y[3], frame, constants, moments, np.sin, np.cos)  # type: ignore[arg-type]
+        return np.vstack([*rates, lat_rate])
+    app = sub["apparent"].astype(bool)
+
+    def damped(apparent: bool) -> tuple[np.ndarray, ...]:
+        dc = DampingConstants(sub["p_ns"], sub["p_ew"], sub["p_tilt"], sub["inv_tau"], sub["gravity"], apparent)  # type: ignore[arg-type]
+        return damped_rates_from_frame(
+            y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, valve, moments,  # type: ignore[arg-type]
+            np.sin, np.cos, np.arcsin, np.sqrt,
+        )  # fmt: skip
+
+    if app.all() or not app.any():
+        six = damped(bool(app.all()))
+    else:  # a batch mixing the drivers: each trajectory takes its own
+        six = tuple(np.where(app, a, g) for a, g in zip(damped(True), damped(False), strict=True))
+    return np.vstack([*six, lat_rate])
 
 
 class _ArrayConstants:
@@ -624,72 +881,14 @@ class _ArrayConstants:
 
 
 def _rk4_numpy(
-    y: np.ndarray, t: float, h: float, t_left: float, c: dict, moments: tuple, idx: Any = slice(None)
+    y: np.ndarray, t: float, h: float, t_left: float, c: dict, moments: tuple, valve: np.ndarray,
+    idx: Any = slice(None), piece: int | None = None,
 ) -> np.ndarray:
-    k1 = _rates_numpy(y, t, c, moments, idx)
-    k2 = _rates_numpy(y + 0.5 * h * k1, t + 0.5 * h, c, moments, idx)
-    k3 = _rates_numpy(y + 0.5 * h * k2, t + 0.5 * h, c, moments, idx)
-    k4 = _rates_numpy(y + h * k3, t_left, c, moments, idx)
+    k1 = _rates_numpy(y, t, c, moments, valve, idx, piece)
+    k2 = _rates_numpy(y + 0.5 * h * k1, t + 0.5 * h, c, moments, valve, idx, piece)
+    k3 = _rates_numpy(y + 0.5 * h * k2, t + 0.5 * h, c, moments, valve, idx, piece)
+    k4 = _rates_numpy(y + h * k3, t_left, c, moments, valve, idx, piece)
     return y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
-def _advance_numpy(
-    state: np.ndarray,
-    c: dict[str, np.ndarray],
-    psd: np.ndarray,
-    normals: np.ndarray,
-    t_grid: np.ndarray,
-    t_left: np.ndarray,
-    k0: int,
-    count: int,
-    ev: _Events,
-    ev_pos: int,
-    threshold: float,
-    metrics: np.ndarray,
-    fail_step: np.ndarray,
-    record_every: int,
-    record: np.ndarray,
-    rec_pos: int,
-) -> tuple[int, int]:
-    n = state.shape[1]
-    zero = np.zeros(n)
-    for s in range(count):
-        k = k0 + s
-        t, t1 = float(t_grid[k]), float(t_grid[k + 1])
-        h = t1 - t
-        if normals.shape[1]:
-            sig = np.sqrt(psd / h)
-            moments = tuple(sig[j] * normals[s, j] for j in range(4))
-        else:
-            moments = (zero, zero, zero, zero)
-        new = _rk4_numpy(state, t, h, float(t_left[k]), c, moments)
-        while ev_pos < len(ev.step) and ev.step[ev_pos] == k:
-            i = int(ev.traj[ev_pos])
-            y = state[:, i : i + 1]
-            m_i = tuple(np.array([m[i]]) for m in moments)
-            while ev_pos < len(ev.step) and ev.step[ev_pos] == k and ev.traj[ev_pos] == i:
-                t0 = float(ev.t0[ev_pos])
-                y = _rk4_numpy(
-                    y, t0, float(ev.t1[ev_pos]) - t0, float(ev.t1_left[ev_pos]), c, m_i, slice(i, i + 1)
-                )
-                ev_pos += 1
-            new[:, i] = y[:, 0]
-        state[:] = new
-        ve, vn, _, _ = _velocity_arrays(t1, c)
-        alpha_star = np.arctan2(vn, c["radius"] * c["rotation_rate"] * np.cos(state[4]) + ve)
-        x1 = np.remainder(state[0] - alpha_star + np.pi, 2 * np.pi) - np.pi
-        ax1 = np.abs(x1)
-        np.fmax(metrics[0], ax1, out=metrics[0])
-        metrics[1] += x1 * x1
-        np.fmax(metrics[2], np.abs(alpha_star), out=metrics[2])
-        metrics[3] += ax1 > threshold
-        with np.errstate(invalid="ignore"):
-            bad = ~(np.isfinite(state[0]) & np.isfinite(state[3]) & (np.abs(state[4]) < c["lat_limit"]))
-        fail_step[bad & (fail_step < 0)] = k
-        if record_every and (k + 1) % record_every == 0:
-            record[rec_pos] = state
-            rec_pos += 1
-    return ev_pos, rec_pos
 
 
 def simulate_compiled(
@@ -702,23 +901,23 @@ def simulate_compiled(
 ) -> Any:
     """:func:`.integrate.simulate` through the compiled kernel, or None when it does not apply.
 
-    It applies to the nonlinear model with ``method='rk4'``, no random torque, a scenario with a
-    :class:`Manoeuvre` form, numba installed and no option it does not know (so a future option of
-    ``simulate`` falls back to it). The result equals ``simulate``'s to rounding (RK4 on the same
-    grid: output times and breakpoints, substeps ≤ ``max_step``).
+    It applies to the undamped nonlinear model with ``method='rk4'``, no random torque, a scenario with a
+    batch form (:func:`integrate_batch`), numba installed and no option it does not know (so a future
+    option of ``simulate`` falls back to it). The result equals ``simulate``'s to rounding (RK4 on the
+    grid of the output times split into equal substeps ≤ ``max_step``, steps split at breakpoints).
     """
     from .equilibrium import steady_start, zero_start
     from .integrate import SimulationResult
 
     known = {"start", "model", "fixed_latitude", "torque_psd", "seed", "method", "max_step"}
     if set(options) - known or not numba_available() or params.damping is not None:
-        return None  # the compiled kernel is the undamped (1.25)
+        return None  # the single compiled trajectory is the undamped (1.25)
     if options.get("model", "nonlinear") != "nonlinear" or options.get("method", "rk4") != "rk4":
         return None
     if any(float(v) != 0.0 for v in options.get("torque_psd", (0.0, 0.0, 0.0, 0.0))):
         return None
     try:
-        manoeuvre = Manoeuvre.from_scenario(scenario)
+        _formula(scenario, 0.0)
     except ParameterError:
         return None
     check_range("duration", duration, 0.0, None, low_open=True, unit=" s")
@@ -728,7 +927,6 @@ def simulate_compiled(
     if start not in ("zero", "steady"):
         raise ParameterError(f"start = {start!r} is not one of zero, steady")
     params.check_latitude(latitude, "latitude")
-    from . import _batch_kernel as kernel
 
     n_out = int(math.floor(duration / output_interval + 1e-9)) + 1
     per_output = max(1, math.ceil(output_interval / max_step - 1e-9))
@@ -739,32 +937,28 @@ def simulate_compiled(
     ).ravel()
     t_grid = np.append(t_grid, t_out[-1])
     t_left = np.nextafter(t_grid[1:], t_grid[:-1])
-    v = manoeuvre.velocity(0.0)
+    v = scenario.velocity(0.0)
     motion = MotionInput(latitude, v.v_east, v.v_north, v.a_east, v.a_north)
     y = np.array(
         [*(zero_start(motion, params) if start == "zero" else steady_start(motion, params)), latitude]
     )
-    c = {
-        "two_b": np.array([params.angular_momentum]),
-        "kappa": np.array([params.spring_constant]),
-        "lp": np.array([params.pendulous_moment]),
-        "lm": np.array([params.pendulous_mass_offset]),
-        "epsilon": np.array([params.epsilon]),
-        "radius": np.array([params.earth.radius]),
-        "rotation_rate": np.array([params.earth.rotation_rate]),
-        "lat_limit": np.array([params.latitude_limit]),
-        "lat_on": np.array([0.0 if options.get("fixed_latitude", False) else 1.0]),
-    }
-    for name in _MOT_KEYS:
-        c[name] = np.array([getattr(manoeuvre, name)], dtype=float)
-    par, mot = _packed(c)
-    ev = _events([manoeuvre], t_grid, float(t_grid[-1]))
-    states = np.empty((n_out, 5))
-    kernel.run_serial(y, par, mot, t_grid, t_left, ev.step, ev.t0, ev.t1, ev.t1_left, per_output, states)
+    c = _constants([params], bool(options.get("fixed_latitude", False)))
+    pieces = _pieces([scenario], [None], float(t_grid[-1]), output_interval / per_output)
+    c["_pieces"] = pieces
+    n_steps = len(t_grid) - 1
+    record = np.empty((n_out, N_STATE, 1))
+    record[0, :, 0] = y
+    state = y.reshape(N_STATE, 1).copy()
+    run = _Run(state, c, np.zeros((4, 1)), t_grid, t_left, 0.0, np.zeros((4, 1)), np.full(1, -1, np.int64),
+               per_output, record, 0, np.empty((0, 1)), 1)  # fmt: skip
+    run.advance_numba(np.zeros((n_steps, 0, 0)), 0, n_steps)
+    states = record[:, :, 0]
     if not np.all(np.isfinite(states)):
         raise FloatingPointError("the compass state became non-finite")
     # The columns of integrate._result, vectorised: α* (3.3) and δ* (4.2) at the current V and φ.
-    speed, course = manoeuvre.speed_and_course(t_out)
+    q = pieces.index[0, np.searchsorted(pieces.start[0], t_out, side="right") - 1]
+    s0, sr, ts, c0, cr, tc = (pieces.table[r, q] for r in range(6))
+    speed, course = s0 + sr * (t_out - ts), c0 + cr * (t_out - tc)
     v_east, v_north = speed * np.sin(course), speed * np.cos(course)
     v_abs_e = params.earth.radius * params.earth.rotation_rate * np.cos(states[:, 4]) + v_east
     alpha_star = np.arctan2(v_north, v_abs_e)
