@@ -2,8 +2,8 @@
 DAMPING.md (D.1)–(D.4), over N independent trajectories.
 
 Everything here is scalar arithmetic inside loops over the trajectories, so that LLVM vectorises
-them: sin/cos and atan are our own branch-free polynomials (Cody–Waite reduction and Taylor series to
-< 1e-17; Cephes atan), no libm call sits in the hot loop. The formulas are those of :mod:`.dynamics`
+them: sin/cos and atan are our own branch-free polynomials (Cody–Waite reduction and fdlibm's minimax
+kernels; Cephes atan), no libm call sits in the hot loop. The formulas are those of :mod:`.dynamics`
 and :mod:`.damping` (PHYSICS.md §3, §4, §5.3) written out; :mod:`.batch` is the documented front.
 
 The hot loop (:func:`_main4`, :func:`_main6`) does the work of one RK4 step with four sincos of the
@@ -92,6 +92,23 @@ PIO2_1 = 1.57079632673412561417e00
 PIO2_2 = 6.07710050630396597660e-11
 PIO2_3 = 2.02226624871116645580e-21
 TWO_OVER_PI = 0.63661977236758134308
+# fdlibm k_sin.c, k_cos.c
+_S1, _S2, _S3, _S4, _S5, _S6 = (
+    -1.66666666666666324348e-01,
+    8.33333333332248946124e-03,
+    -1.98412698298579493134e-04,
+    2.75573137070700676789e-06,
+    -2.50507602534068634195e-08,
+    1.58969099521155010221e-10,
+)
+_C1, _C2, _C3, _C4, _C5, _C6 = (
+    4.16666666666666019037e-02,
+    -1.38888888888741095749e-03,
+    2.48015872894767294178e-05,
+    -2.75573143513906633035e-07,
+    2.08757232129817482790e-09,
+    -1.13596475577881948265e-11,
+)
 # Cephes atan
 _AP0, _AP1, _AP2, _AP3, _AP4 = (
     -8.750608600031904122785e-1,
@@ -114,54 +131,13 @@ _MOREBITS = 6.123233995736765886130e-17
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
 def sincos(x: float) -> tuple[float, float]:
     """(sin x, cos x) to ~1 ulp for |x| < 1e5 rad, without a library call (vectorisable)."""
-    k = math.floor(x * TWO_OVER_PI + 0.5)
+    k = np.floor(x * TWO_OVER_PI + 0.5)  # a float: no conversion to an integer and back
     r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3  # |r| ≤ π/4
     z = r * r
-    # Taylor series; the first omitted terms are r^19/19! and r^18/18! < 1e-17 for |r| ≤ π/4.
-    s = r + r * z * (
-        -1.0 / 6.0
-        + z
-        * (
-            1.0 / 120.0
-            + z
-            * (
-                -1.0 / 5040.0
-                + z
-                * (
-                    1.0 / 362880.0
-                    + z
-                    * (
-                        -1.0 / 39916800.0
-                        + z
-                        * (1.0 / 6227020800.0 + z * (-1.0 / 1307674368000.0 + z * (1.0 / 355687428096000.0)))
-                    )
-                )
-            )
-        )
-    )
-    c = (
-        1.0
-        - 0.5 * z
-        + z
-        * z
-        * (
-            1.0 / 24.0
-            + z
-            * (
-                -1.0 / 720.0
-                + z
-                * (
-                    1.0 / 40320.0
-                    + z
-                    * (
-                        -1.0 / 3628800.0
-                        + z * (1.0 / 479001600.0 + z * (-1.0 / 87178291200.0 + z * (1.0 / 20922789888000.0)))
-                    )
-                )
-            )
-        )
-    )
-    q = k - 4.0 * math.floor(k * 0.25)  # quadrant 0..3
+    # fdlibm's minimax polynomials on |r| ≤ π/4 (__kernel_sin, __kernel_cos: error < 2^-58)
+    s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    q = k - 4.0 * np.floor(k * 0.25)  # quadrant 0..3
     odd = (q == 1.0) | (q == 3.0)  # no short-circuit: no branch (and no alias for numba's prange)
     sin_x = c if odd else s
     cos_x = s if odd else c
@@ -206,13 +182,13 @@ def _shifted(s: float, c: float, dphi: float) -> tuple[float, float]:
 
 
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
-def _rot(s: float, c: float, d: float) -> tuple[float, float]:
-    """(sin(x + d), cos(x + d)) from (sin x, cos x) for a stage increment |d| ≤ MAX_ROT: the series of
-    sin d and cos d stop at d^9/9! and d^10/10! (the first omitted terms are < 3e-18 at |d| = 1/8)."""
+def _rot(s: float, c: float, d: float) -> tuple[float, float, float]:
+    """(sin(x + d), cos(x + d), d²) from (sin x, cos x) for a stage increment |d| ≤ MAX_ROT: the series
+    of sin d and cos d stop at d^9/9! and d^10/10! (the first omitted terms are < 3e-18 at |d| = 1/8)."""
     z = d * d
     sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362880.0))))
     cd = 1.0 - 0.5 * z + z * z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40320.0 + z * (-1.0 / 3628800.0))))
-    return s * cd + c * sd, c * cd - s * sd
+    return s * cd + c * sd, c * cd - s * sd, z
 
 
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
@@ -471,27 +447,27 @@ def _main4(
         sd, cd = sincos(y3)
         k10, k11, k12, k13, k14 = _rates(sa, ca, sb, cb, sg, cg, sd, cd, sp, cp, ve1, vn1, ae1, an1, p, m0, m1, m2, m3)
         d0, d1, d2, d3 = h2 * k10, h2 * k11, h2 * k12, h2 * k13
-        big = max(max(abs(d0), abs(d1)), max(abs(d2), abs(d3)))
-        sa2, ca2 = _rot(sa, ca, d0)
-        sb2, cb2 = _rot(sb, cb, d1)
-        sg2, cg2 = _rot(sg, cg, d2)
-        sd2, cd2 = _rot(sd, cd, d3)
+        sa2, ca2, z0 = _rot(sa, ca, d0)
+        sb2, cb2, z1 = _rot(sb, cb, d1)
+        sg2, cg2, z2 = _rot(sg, cg, d2)
+        sd2, cd2, z3 = _rot(sd, cd, d3)
+        big = max(max(z0, z1), max(z2, z3))
         sp2, cp2 = _shifted(sp, cp, h2 * k14)
         k20, k21, k22, k23, k24 = _rates(sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve2, vn2, ae2, an2, p, m0, m1, m2, m3)
         d0, d1, d2, d3 = h2 * k20, h2 * k21, h2 * k22, h2 * k23
-        big = max(big, max(max(abs(d0), abs(d1)), max(abs(d2), abs(d3))))
-        sa2, ca2 = _rot(sa, ca, d0)
-        sb2, cb2 = _rot(sb, cb, d1)
-        sg2, cg2 = _rot(sg, cg, d2)
-        sd2, cd2 = _rot(sd, cd, d3)
+        sa2, ca2, z0 = _rot(sa, ca, d0)
+        sb2, cb2, z1 = _rot(sb, cb, d1)
+        sg2, cg2, z2 = _rot(sg, cg, d2)
+        sd2, cd2, z3 = _rot(sd, cd, d3)
+        big = max(big, max(max(z0, z1), max(z2, z3)))
         sp2, cp2 = _shifted(sp, cp, h2 * k24)
         k30, k31, k32, k33, k34 = _rates(sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve2, vn2, ae2, an2, p, m0, m1, m2, m3)
         d0, d1, d2, d3 = h * k30, h * k31, h * k32, h * k33
-        big = max(big, max(max(abs(d0), abs(d1)), max(abs(d2), abs(d3))))
-        sa2, ca2 = _rot(sa, ca, d0)
-        sb2, cb2 = _rot(sb, cb, d1)
-        sg2, cg2 = _rot(sg, cg, d2)
-        sd2, cd2 = _rot(sd, cd, d3)
+        sa2, ca2, z0 = _rot(sa, ca, d0)
+        sb2, cb2, z1 = _rot(sb, cb, d1)
+        sg2, cg2, z2 = _rot(sg, cg, d2)
+        sd2, cd2, z3 = _rot(sd, cd, d3)
+        big = max(big, max(max(z0, z1), max(z2, z3)))
         sp2, cp2 = _shifted(sp, cp, h * k34)
         k40, k41, k42, k43, k44 = _rates(sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve4, vn4, ae4, an4, p, m0, m1, m2, m3)
         new[0, i] = y0 + h6 * (k10 + 2 * k20 + 2 * k30 + k40)
@@ -505,7 +481,7 @@ def _main4(
         tnew[1, i] = c_new
         vel[0, i] = ve4
         vel[1, i] = vn4
-        flag[i] = 1.0 if big > MAX_ROT else 0.0
+        flag[i] = 1.0 if big > MAX_ROT * MAX_ROT else 0.0
 
 
 @njit(parallel=True, fastmath=_FLAGS, cache=CACHE)
@@ -536,33 +512,33 @@ def _main6(
             sa, ca, sb, cb, sg, cg, sd, cd, y4, y5, sp, cp, ve1, vn1, ae1, an1, p, dp, valve, m0, m1, m2, m3
         )
         d0, d1, d2, d3 = h2 * k10, h2 * k11, h2 * k12, h2 * k13
-        big = max(max(abs(d0), abs(d1)), max(abs(d2), abs(d3)))
-        sa2, ca2 = _rot(sa, ca, d0)
-        sb2, cb2 = _rot(sb, cb, d1)
-        sg2, cg2 = _rot(sg, cg, d2)
-        sd2, cd2 = _rot(sd, cd, d3)
+        sa2, ca2, z0 = _rot(sa, ca, d0)
+        sb2, cb2, z1 = _rot(sb, cb, d1)
+        sg2, cg2, z2 = _rot(sg, cg, d2)
+        sd2, cd2, z3 = _rot(sd, cd, d3)
+        big = max(max(z0, z1), max(z2, z3))
         sp2, cp2 = _shifted(sp, cp, h2 * k16)
         k20, k21, k22, k23, k24, k25, k26 = _rates6(
             sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, y4 + h2 * k14, y5 + h2 * k15, sp2, cp2,
             ve2, vn2, ae2, an2, p, dp, valve, m0, m1, m2, m3,
         )  # fmt: skip
         d0, d1, d2, d3 = h2 * k20, h2 * k21, h2 * k22, h2 * k23
-        big = max(big, max(max(abs(d0), abs(d1)), max(abs(d2), abs(d3))))
-        sa2, ca2 = _rot(sa, ca, d0)
-        sb2, cb2 = _rot(sb, cb, d1)
-        sg2, cg2 = _rot(sg, cg, d2)
-        sd2, cd2 = _rot(sd, cd, d3)
+        sa2, ca2, z0 = _rot(sa, ca, d0)
+        sb2, cb2, z1 = _rot(sb, cb, d1)
+        sg2, cg2, z2 = _rot(sg, cg, d2)
+        sd2, cd2, z3 = _rot(sd, cd, d3)
+        big = max(big, max(max(z0, z1), max(z2, z3)))
         sp2, cp2 = _shifted(sp, cp, h2 * k26)
         k30, k31, k32, k33, k34, k35, k36 = _rates6(
             sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, y4 + h2 * k24, y5 + h2 * k25, sp2, cp2,
             ve2, vn2, ae2, an2, p, dp, valve, m0, m1, m2, m3,
         )  # fmt: skip
         d0, d1, d2, d3 = h * k30, h * k31, h * k32, h * k33
-        big = max(big, max(max(abs(d0), abs(d1)), max(abs(d2), abs(d3))))
-        sa2, ca2 = _rot(sa, ca, d0)
-        sb2, cb2 = _rot(sb, cb, d1)
-        sg2, cg2 = _rot(sg, cg, d2)
-        sd2, cd2 = _rot(sd, cd, d3)
+        sa2, ca2, z0 = _rot(sa, ca, d0)
+        sb2, cb2, z1 = _rot(sb, cb, d1)
+        sg2, cg2, z2 = _rot(sg, cg, d2)
+        sd2, cd2, z3 = _rot(sd, cd, d3)
+        big = max(big, max(max(z0, z1), max(z2, z3)))
         sp2, cp2 = _shifted(sp, cp, h * k36)
         k40, k41, k42, k43, k44, k45, k46 = _rates6(
             sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, y4 + h * k34, y5 + h * k35, sp2, cp2,
@@ -581,7 +557,7 @@ def _main6(
         tnew[1, i] = c_new
         vel[0, i] = ve4
         vel[1, i] = vn4
-        flag[i] = 1.0 if big > MAX_ROT else 0.0
+        flag[i] = 1.0 if big > MAX_ROT * MAX_ROT else 0.0
 
 
 @njit(parallel=True, fastmath=_FLAGS, cache=CACHE)
@@ -608,7 +584,7 @@ def _finish(
         trig[1, i] = c_phi
         alpha_star = atan2(vel[1, i], par[PAR_R, i] * par[PAR_U, i] * c_phi + vel[0, i])  # (3.3)
         x1 = a - alpha_star
-        x1 = x1 - 2 * math.pi * math.floor((x1 + math.pi) / (2 * math.pi))  # wrap to [−π, π)
+        x1 = x1 - 2 * math.pi * np.floor((x1 + math.pi) / (2 * math.pi))  # wrap to [−π, π)
         ax1 = abs(x1)
         # Branch-free updates (selects, unconditional stores) so that this loop vectorises too.
         m0 = metrics[0, i]

@@ -290,12 +290,14 @@ def housing_equilibrium_array(
 class _Pieces:
     """The motion of every trajectory as pieces on which speed and course are linear in t (PHYSICS.md §3).
 
-    ``table`` (N_MOT, P): the pieces' columns (``_batch_kernel.MOT_*``); ``start`` (N, M) the start
-    times of trajectory i's pieces (+inf past its last) and ``index`` (N, M) their columns in ``table``;
-    ``breaks[i]`` the times in (0, duration) where trajectory i changes piece (sorted).
+    ``table`` (N_MOT, P): the pieces' columns (``_batch_kernel.MOT_*``). Trajectories with the same
+    scenario and valve share a group: ``group`` (N,) its index; ``start`` (G, M) the start times of a
+    group's pieces (+inf past its last), ``index`` (G, M) their columns in ``table``, ``breaks[g]`` the
+    times in (0, duration) where the group changes piece (sorted).
     """
 
     table: np.ndarray
+    group: np.ndarray
     start: np.ndarray
     index: np.ndarray
     breaks: list[list[float]]
@@ -303,7 +305,8 @@ class _Pieces:
     def at(self, t: float) -> np.ndarray:
         """The column in ``table`` of each trajectory's piece at time t [s] (the one starting last ≤ t)."""
         count = np.count_nonzero(self.start <= t, axis=1)
-        return self.index[np.arange(len(count)), np.maximum(count - 1, 0)]
+        per_group = self.index[np.arange(len(count)), np.maximum(count - 1, 0)]
+        return per_group[self.group]
 
 
 def _formula(scenario: Scenario, a: float) -> tuple[float, float, float, float, float, float]:
@@ -363,40 +366,47 @@ def _pieces(
     from .damping import valve_open_at, valve_schedule
 
     columns: list[tuple[float, ...]] = []
-    groups: dict[Any, tuple[list[float], list[int], list[float]]] = {}
-    per_traj: list[tuple[list[float], list[int], list[float]]] = []
-    for scenario, valve in zip(scenarios, valves, strict=True):
-        key = (scenario, valve)
-        if key not in groups:
-            edges = set(scenario.breakpoints(duration))
-            schedule: list[tuple[float, float]] = []
-            if valve is not None:
-                schedule = valve_schedule(valve, scenario, duration, resolution=min(1.0, step))
-                edges.update(e for iv in schedule for e in iv if 0.0 < e < duration)
-            breaks = sorted(t for t in edges if 0.0 < t < duration)
-            starts = [0.0, *breaks]
-            index = []
-            for a in starts:
-                index.append(len(columns))
-                s0, sr, ts, c0, cr, tc = _formula(scenario, a)
-                open_ = 1.0 if valve is None or valve_open_at(schedule, a) else 0.0
-                columns.append((s0, sr, ts, c0, cr, tc, open_))
-            groups[key] = (starts, index, breaks)
-        per_traj.append(groups[key])
+    by_id: dict[tuple[int, int], int] = {}
+    by_value: dict[Any, int] = {}
+    groups: list[tuple[list[float], list[int], list[float]]] = []
+    group = np.empty(len(scenarios), dtype=np.int64)
+    for i, (scenario, valve) in enumerate(zip(scenarios, valves, strict=True)):
+        g = by_id.get((id(scenario), id(valve)))
+        if g is None:
+            key = (scenario, valve)
+            g = by_value.get(key)
+            if g is None:
+                edges = set(scenario.breakpoints(duration))
+                schedule: list[tuple[float, float]] = []
+                if valve is not None:
+                    schedule = valve_schedule(valve, scenario, duration, resolution=min(1.0, step))
+                    edges.update(e for iv in schedule for e in iv if 0.0 < e < duration)
+                breaks = sorted(t for t in edges if 0.0 < t < duration)
+                starts = [0.0, *breaks]
+                index = []
+                for a in starts:
+                    index.append(len(columns))
+                    s0, sr, ts, c0, cr, tc = _formula(scenario, a)
+                    open_ = 1.0 if valve is None or valve_open_at(schedule, a) else 0.0
+                    columns.append((s0, sr, ts, c0, cr, tc, open_))
+                g = by_value[key] = len(groups)
+                groups.append((starts, index, breaks))
+            by_id[(id(scenario), id(valve))] = g
+        group[i] = g
     cols = np.array(columns, dtype=float).T  # rows s, s', t_s, c, c', t_c, valve
     table = np.empty((11, cols.shape[1]))  # _batch_kernel.N_MOT rows
     table[:6] = cols[:6]
     half, full = cols[4] * (0.5 * step), cols[4] * step
     table[6], table[7], table[8], table[9] = np.sin(half), np.cos(half), np.sin(full), np.cos(full)
     table[10] = cols[6]
-    m = max(len(g[0]) for g in per_traj)
-    start = np.full((len(per_traj), m), np.inf)
-    index = np.zeros((len(per_traj), m), dtype=np.int64)
-    for i, (starts, idx, _) in enumerate(per_traj):
-        start[i, : len(starts)] = starts
-        index[i, : len(idx)] = idx
-        index[i, len(idx) :] = idx[-1]
-    return _Pieces(table, start, index, [g[2] for g in per_traj])
+    m = max(len(g[0]) for g in groups)
+    start = np.full((len(groups), m), np.inf)
+    index = np.zeros((len(groups), m), dtype=np.int64)
+    for g, (starts, idx, _) in enumerate(groups):
+        start[g, : len(starts)] = starts
+        index[g, : len(idx)] = idx
+        index[g, len(idx) :] = idx[-1]
+    return _Pieces(table, group, start, index, [g[2] for g in groups])
 
 
 def _velocity_arrays(t: float, c: dict[str, Any]) -> tuple[np.ndarray, ...]:
@@ -503,7 +513,11 @@ def integrate_batch(
     for m in man_l:
         _formula(m, 0.0)  # raises for a scenario without a batch form
     start_l = _broadcast("start", start, n)
-    psd_l = [check_torque_psd(p) for p in _broadcast("torque_psd", torque_psd, n)]
+    checked: dict[int, tuple[float, float, float, float]] = {}
+    psd_l = [
+        checked[id(p)] if id(p) in checked else checked.setdefault(id(p), check_torque_psd(p))
+        for p in _broadcast("torque_psd", torque_psd, n)
+    ]
     seed_l = _broadcast("seed", seed, n)
     valve_l = [
         (v if v is not None else Valve()) if p.damping is not None else None
@@ -685,15 +699,20 @@ def _block_pointers(traj: np.ndarray, n: int, block: int) -> np.ndarray:
 
 def _events(pieces: _Pieces, t_grid: np.ndarray, block: int) -> _Events:
     """Where each trajectory changes piece: on a grid time t_k (a switch before step k) or inside a step
-    (the step split into substeps at its breakpoints, and a switch at the next step)."""
-    rows: list[tuple[int, int, float, float, int]] = []
-    switches: list[tuple[int, int, int]] = []
+    (the step split into substeps at its breakpoints, and a switch at the next step); worked out once per
+    group of trajectories with the same motion."""
+    rows: list[np.ndarray] = []  # (step, traj, t0, t1, piece) per group, for all its members
+    switches: list[np.ndarray] = []  # (step, traj, piece)
     n_grid = len(t_grid) - 1
-    for i, breaks in enumerate(pieces.breaks):
+    order = np.argsort(pieces.group, kind="stable")
+    bounds = np.searchsorted(pieces.group[order], np.arange(len(pieces.breaks) + 1))
+    members = [order[bounds[g] : bounds[g + 1]] for g in range(len(pieces.breaks))]
+    for g, breaks in enumerate(pieces.breaks):
         if not breaks:
             continue
-        starts = pieces.start[i]
-        idx = pieces.index[i]
+        starts, idx = pieces.start[g], pieces.index[g]
+        g_rows: list[tuple[int, float, float, int]] = []
+        g_switch: dict[int, int] = {}
         by_step: dict[int, list[float]] = {}
         for b in breaks:
             k = int(np.searchsorted(t_grid, b, side="right")) - 1
@@ -701,23 +720,30 @@ def _events(pieces: _Pieces, t_grid: np.ndarray, block: int) -> _Events:
                 by_step.setdefault(k, []).append(b)
             k_switch = k if t_grid[k] == b else k + 1
             if k_switch < n_grid:
-                switches.append((k_switch, i, int(idx[np.count_nonzero(starts <= t_grid[k_switch]) - 1])))
+                g_switch[k_switch] = int(idx[np.count_nonzero(starts <= t_grid[k_switch]) - 1])
         for k, inner in sorted(by_step.items()):
             edges = [float(t_grid[k]), *sorted(set(inner)), float(t_grid[k + 1])]
             for a, b in zip(edges[:-1], edges[1:], strict=True):
-                rows.append((k, i, a, b, int(idx[np.count_nonzero(starts <= a) - 1])))
-    rows.sort(key=lambda r: (r[1] // block, r[0], r[1]))
-    switches = sorted(set(switches), key=lambda r: (r[1] // block, r[0], r[1]))
-    n = pieces.start.shape[0]
-    step = np.array([r[0] for r in rows], dtype=np.int64)
-    traj = np.array([r[1] for r in rows], dtype=np.int64)
-    t0 = np.array([r[2] for r in rows], dtype=float)
-    t1 = np.array([r[3] for r in rows], dtype=float)
-    sw_traj = np.array([r[1] for r in switches], dtype=np.int64)
+                g_rows.append((k, a, b, int(idx[np.count_nonzero(starts <= a) - 1])))
+        mem = members[g]
+        for k, a, b, q in g_rows:
+            rows.append(np.column_stack([np.full(len(mem), k), mem, np.full(len(mem), a), np.full(len(mem), b),
+                                         np.full(len(mem), q)]))  # fmt: skip
+        for k, q in g_switch.items():
+            switches.append(np.column_stack([np.full(len(mem), k), mem, np.full(len(mem), q)]))
+    ev = np.concatenate(rows) if rows else np.empty((0, 5))
+    sw = np.concatenate(switches) if switches else np.empty((0, 3))
+    # sorted by (block, step, trajectory); the substeps of one step keep their time order (stable)
+    ev = ev[np.lexsort((ev[:, 2], ev[:, 1], ev[:, 0], ev[:, 1] // block))] if len(ev) else ev
+    sw = sw[np.lexsort((sw[:, 1], sw[:, 0], sw[:, 1] // block))] if len(sw) else sw
+    n = len(pieces.group)
+    traj = ev[:, 1].astype(np.int64)
+    t0, t1 = ev[:, 2].copy(), ev[:, 3].copy()
+    sw_traj = sw[:, 1].astype(np.int64)
     return _Events(
-        step, traj, t0, t1, np.nextafter(t1, t0), np.array([r[4] for r in rows], dtype=np.int64),
-        _block_pointers(traj, n, block), np.array([r[0] for r in switches], dtype=np.int64), sw_traj,
-        np.array([r[2] for r in switches], dtype=np.int64), _block_pointers(sw_traj, n, block),
+        ev[:, 0].astype(np.int64), traj, t0, t1, np.nextafter(t1, t0), ev[:, 4].astype(np.int64),
+        _block_pointers(traj, n, block), sw[:, 0].astype(np.int64), sw_traj, sw[:, 2].astype(np.int64),
+        _block_pointers(sw_traj, n, block),
     )  # fmt: skip
 
 
