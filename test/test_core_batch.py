@@ -7,6 +7,9 @@ import pytest
 
 from gyrocompass_sim.core import (
     Circulation,
+    Damping,
+    Leg,
+    LegSequence,
     ParameterError,
     SteadyCourse,
     course_change,
@@ -14,6 +17,7 @@ from gyrocompass_sim.core import (
     simulate,
     space,
     speed_change,
+    Valve,
 )
 from gyrocompass_sim.core.batch import Manoeuvre, integrate_batch, numba_available
 
@@ -184,3 +188,107 @@ def test_a_trajectory_does_not_depend_on_its_place_in_the_batch(engine):
         assert np.array_equal(one.state[:, 0], full.state[:, i])
         assert np.array_equal(one.x_final[:, 0], full.x_final[:, i])
         assert (one.max_abs_x1[0], one.rms_x1[0]) == (full.max_abs_x1[i], full.rms_x1[i])
+
+
+LEGS = LegSequence(
+    8.0,
+    math.radians(20),
+    (
+        Leg(math.radians(20), 8.0, hold=40.0),
+        # course and speed change together; the turn ends off the grid (55° at 1.3°/s: 42.3 s)
+        Leg(math.radians(75), 14.0, hold=30.0, turn_rate=math.radians(1.3), acceleration=0.25),
+        Leg(math.radians(300), 6.0, turn_rate=math.radians(2.0), acceleration=0.15),
+    ),
+)
+
+
+def damped_cases():
+    """Both presets with the oil vessel (and one with tilt damping and the geometric driver), every
+    manoeuvre and the legs, valve open, auto and closed."""
+    oil = Damping()
+    tilt = Damping(k_ns=0.5, k_ew=0.3, tau=600.0, k_t=0.2, driver="geometric")
+    cases = []
+    for params in (roitenberg1964(math.radians(60)).with_damping(oil), space().with_damping(tilt)):
+        for name, scenario in {**SCENARIOS, "legs": LEGS}.items():
+            for valve in ("open", "auto", "closed"):
+                psd = PSD if name in ("steady", "circulation") else 0.0
+                cases.append((params, math.radians(70), scenario, Valve(valve), psd))
+    return cases
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_damped_batch_equals_the_scalar_damped_path(engine):
+    cases = damped_cases()
+    duration, step = 600.0, 1.0
+    result = integrate_batch(
+        [c[0] for c in cases],
+        [c[1] for c in cases],
+        [c[2] for c in cases],
+        duration,
+        step,
+        valve=[c[3] for c in cases],
+        torque_psd=[(0.0, 0.0, c[4], 0.0) for c in cases],
+        seed=list(range(len(cases))),
+        record_interval=20.0,
+        engine=engine,
+    )
+    assert result.state.shape == (7, len(cases)) and not result.failed.any()
+    recorded = result.record_x()
+    for i, (params, lat, scenario, valve, psd) in enumerate(cases):
+        ref = simulate(
+            params, scenario, lat, duration, step, max_step=step, valve=valve, torque_psd=(0, 0, psd, 0), seed=i
+        )
+        np.testing.assert_allclose(recorded[:, :, i].T, ref.x[:, ::20], rtol=0, atol=1e-12)
+        final = [ref.alpha[-1], ref.beta[-1], ref.gamma[-1], ref.delta[-1], ref.b_ns[-1], ref.b_ew[-1]]
+        np.testing.assert_allclose(result.state[:6, i], final, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(result.state[6, i], ref.latitude[-1], rtol=0, atol=1e-14)
+        assert result.max_abs_x1[i] == pytest.approx(np.max(np.abs(ref.x[0])), abs=1e-12)
+        flowed = abs(result.state[4, i] - ref.b_ns[0])
+        if valve.mode == "closed":  # the oil is frozen (D.2)
+            assert flowed == 0.0
+        elif valve.mode == "open" and params.damping.driver == "apparent" and scenario is not SCENARIOS["steady"]:
+            assert flowed > 1e-5  # it flows toward the manoeuvre's apparent vertical
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_legs_in_the_batch_equal_the_scalar_path(engine):
+    """A sequence of three legs (simultaneous course and speed ramps, breakpoints off the grid) in the
+    batch beside the other manoeuvres, undamped and damped in one batch (zero oil for the undamped)."""
+    undamped = roitenberg1964(math.radians(60))
+    damped = undamped.with_damping(Damping())
+    params = [undamped, damped, space(), undamped]
+    scenarios = [LEGS, LEGS, LEGS, SCENARIOS["circulation"]]
+    lats = [math.radians(v) for v in (55.0, 65.0, 75.0, 60.0)]
+    duration = 400.0
+    result = integrate_batch(params, lats, scenarios, duration, 1.0, record_interval=5.0, engine=engine)
+    assert LEGS.breakpoints(duration) and any(b != round(b) for b in LEGS.breakpoints(duration))
+    recorded = result.record_x()
+    for i, (p, scenario, lat) in enumerate(zip(params, scenarios, lats, strict=True)):
+        ref = simulate(p, scenario, lat, duration, 1.0, max_step=1.0)
+        np.testing.assert_allclose(recorded[:, :, i].T, ref.x[:, ::5], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(result.state[-1, i], ref.latitude[-1], rtol=0, atol=1e-14)
+        if p.damping is None:
+            assert result.state[4, i] == 0.0 and result.state[5, i] == 0.0
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_batch_settle_time_is_the_iso_rule_on_the_scalar_run():
+    from gyrocompass_sim.core import MotionInput, iso_settling, zero_start
+    from gyrocompass_sim.core.damping import oil_at_rest
+
+    params = roitenberg1964(math.radians(60)).with_damping(Damping())
+    lat, scenario = math.radians(60), SteadyCourse(10.0, 0.0)
+    errors = [math.radians(v) for v in (10.0, 30.0, -20.0)]
+    duration = 8 * 3600.0
+    v = scenario.velocity(0.0)
+    motion = MotionInput(lat, v.v_east, v.v_north)
+    four = zero_start(motion, params)
+    starts = np.array(
+        [[*oil_at_rest((four[0] + e, *four[1:]), motion, params), lat] for e in errors]
+    ).T
+    result = integrate_batch(params, lat, scenario, duration, 1.0, initial_state=starts, settle=True)
+    for i, e in enumerate(errors):
+        ref = simulate(params, scenario, lat, duration, 60.0, initial_heading_error=e)
+        expected = iso_settling(ref.t, ref.x[0]).settle_time
+        assert expected is not None and 3 * 3600 <= expected <= 6 * 3600
+        assert result.settle_time[i] == expected

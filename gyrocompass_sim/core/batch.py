@@ -507,6 +507,8 @@ def integrate_batch(
     threshold = check_range("threshold", threshold, 0.0, None, unit=" rad")
     block = int(check_range("block", block, 1, 1 << 20))
     n = _batch_size(params, latitude, manoeuvre, start, torque_psd, seed, valve)
+    if initial_state is not None and np.ndim(initial_state) == 2:
+        n = max(n, np.shape(initial_state)[1])
     params_l = _broadcast("params", params, n)
     lat_l = [float(v) for v in _broadcast("latitude", latitude, n)]
     man_l = tuple(_broadcast("manoeuvre", manoeuvre, n))
