@@ -137,6 +137,11 @@ def test_resume_recomputes_only_the_missing_chunk(tmp_path):
         ({"duration_s": 100.5}, "duration_s"),
         ({"manoeuvre": "zigzag"}, "manoeuvre"),
         ({"runs": 0}, "runs"),
+        ({"manoeuvre": "legs"}, "'legs'"),
+        ({"manoeuvre": "legs", "legs": [{"course_deg": 10, "speed_mps": 5, "yaw": 1}]}, "'yaw'"),
+        ({"damping": {"k_ns": 1.2}}, "damping.k_ns"),
+        ({"valve": "half"}, "valve"),
+        ({"metrics": ["settle_time"], "step_s": 7.0, "duration_s": 70}, "settle_time"),
     ],
 )
 def test_a_bad_spec_exits_2_with_one_line_before_any_work(tmp_path, change, names):
@@ -290,3 +295,53 @@ def test_scale_out_on_a_dask_scheduler_survives_a_killed_worker(tmp_path):
     finally:
         for process in reversed(processes):
             stop(process)
+
+
+def test_a_legs_sweep_with_damping_matches_the_scalar_path_and_reports_settle_time(tmp_path):
+    """manoeuvre: legs and damping with an axis in a SPEC: every row against simulate() of the same
+    point (the damped scalar path, the auto valve), and the settle time against the ISO rule on it."""
+    from gyrocompass_sim.core import Damping, Leg, LegSequence, Valve, iso_settling, roitenberg1964, simulate
+
+    legs = [
+        {"course_deg": 90, "speed_mps": 12, "hold_s": 600, "turn_rate_rad_s": 0.01},
+        {"course_deg": 200, "speed_mps": 6, "acceleration_mps2": 0.05},
+    ]
+    document = {
+        "compass": "roitenberg1964",
+        "manoeuvre": "legs",
+        "legs": legs,
+        "duration_s": 4 * 3600,
+        "step_s": 1.0,
+        "axes": {"latitude_deg": [50, 65], "speed_mps": 10, "initial_course_deg": 0, "damping_k_ns": [0.5, 0.7]},
+        "damping": "oil",
+        "valve": "auto",
+        "metrics": ["max_abs_x1", "rms_x1", "final_x1", "settle_time"],
+    }
+    out = tmp_path / "out"
+    done = sweep(write_spec(tmp_path / "legs.yaml", document), "--output", out, "--scheduler", "synchronous")
+    assert done.returncode == 0, done.stderr
+    frame = results(out)
+    assert len(frame) == 4 and not frame["failed"].any()
+    scenario = LegSequence(
+        10.0,
+        0.0,
+        (
+            Leg(math.radians(90), 12.0, hold=600.0, turn_rate=0.01),
+            Leg(math.radians(200), 6.0, acceleration=0.05),
+        ),
+    )
+    settled = 0
+    for _, row in frame.iterrows():
+        lat = math.radians(row["latitude_deg"])
+        params = roitenberg1964(lat).with_damping(Damping(k_ns=row["damping_k_ns"]))
+        ref = simulate(params, scenario, lat, 4 * 3600.0, 1.0, valve=Valve("auto"))
+        assert row["max_abs_x1_rad"] == pytest.approx(np.max(np.abs(ref.x[0])), abs=1e-12)
+        assert row["rms_x1_rad"] == pytest.approx(np.sqrt(np.mean(ref.x[0] ** 2)), abs=1e-12)
+        assert row["final_x1_rad"] == pytest.approx(ref.x[0, -1], abs=1e-12)
+        expected = iso_settling(ref.t, ref.x[0]).settle_time
+        if expected is None:
+            assert np.isnan(row["settle_time_s"])
+        else:
+            assert row["settle_time_s"] == expected
+            settled += 1
+    assert settled >= 1

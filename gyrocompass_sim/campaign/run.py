@@ -105,9 +105,8 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     the variance growth of the noisy points, as pandas DataFrames (``rows``, ``variance``)."""
     import pandas as pd
 
-    from ..core.batch import integrate_batch, numba_available
-    from ..core.equilibrium import steady_start, zero_start
-    from ..core.motion import MotionInput
+    from ..core.batch import _initial_states, integrate_batch, numba_available
+    from ..core.damping import Valve
     from .spec import validate
 
     if numba_available():
@@ -121,13 +120,13 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     traj_point: list[int] = []
     params_l, lats, mans, psds, seeds, starts = [], [], [], [], [], []
     point_failure: dict[int, str] = {}
+    rows_state = 7 if any(p.damping is not None for p in task.compasses) else 5  # with the oil (D.2)
     for k, (point, params) in enumerate(zip(task.points, task.compasses, strict=True)):
         try:
             manoeuvre = manoeuvre_for(spec, point)
             lat = math.radians(point["latitude_deg"])
-            v = manoeuvre.velocity(0.0)
-            motion = MotionInput(lat, v.v_east, v.v_north, v.a_east, v.a_north)
-            start = zero_start(motion, params) if s["start"] == "zero" else steady_start(motion, params)
+            # §6 (with damping: the oil at rest, or the damped settled state (D.6)), as simulate does
+            start = _initial_states([params], [lat], [manoeuvre], [s["start"]], rows_state)[:, 0]
         except (ParameterError, ArithmeticError, ValueError) as error:
             point_failure[k] = f"{type(error).__name__}: {error}"
             continue
@@ -139,8 +138,9 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
             mans.append(manoeuvre)
             psds.append((0.0, 0.0, psd, 0.0))
             seeds.append(run_seed(s["seed"], point, run))
-            starts.append((*start, lat))
+            starts.append(start)
     result = None
+    wanted_metrics = s["metrics"]
     if traj_point:
         noisy = any(p[2] > 0 for p in psds) and runs >= 2
         n_steps = round(s["duration_s"] / s["step_s"])
@@ -157,6 +157,8 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
             threshold=s["threshold_rad"],
             record_interval=record_every * s["step_s"] if noisy else None,
             initial_state=np.array(starts).T,
+            valve=Valve(spec.valve),
+            settle="settle_time" in wanted_metrics,
             engine=s["engine"],
         )
     traj_of_point: dict[int, list[int]] = {}
@@ -214,6 +216,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
                     "time_above_threshold": result.time_above[j],
                     **{f"final_var_x{c + 1}": final_var[c] for c in range(4)},
                     **{f"final_x{c + 1}": result.x_final[c, j] for c in range(4)},
+                    "settle_time": result.settle_time[j] if result.settle_time is not None else math.nan,
                 }
                 row.update({METRICS[m]: float(values[m]) for m in wanted})
                 row.update(failed=bool(result.failed[j]), failure=result.failure[j] or "")

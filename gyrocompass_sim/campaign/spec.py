@@ -5,8 +5,15 @@ Top-level keys (see README "Campaigns"):
 - ``compass``: preset or YAML file, as ``--compass``; ``compass_overrides``: a mapping of
   ``angular_momentum`` [N·m·s], ``spring_constant`` [N·m], ``pendulous_moment`` [N·m],
   ``epsilon_deg``, ``design_latitude_deg`` (default: each point's latitude, as on the command line).
-- ``manoeuvre``: ``circulation`` | ``steady`` | ``speed-change`` | ``course-change``; ``start``:
-  ``zero`` | ``steady``; ``duration_s``, ``step_s`` (RK4 step; the duration is a whole number of steps).
+- ``manoeuvre``: ``circulation`` | ``steady`` | ``speed-change`` | ``course-change`` | ``legs``; with
+  ``legs``, the key ``legs`` lists the legs (``course_deg``, ``speed_mps``, optional ``hold_s``,
+  ``turn_rate_rad_s``, ``acceleration_mps2``: :class:`..core.motion.Leg`) from ``speed_mps`` on
+  ``initial_course_deg``; ``start``: ``zero`` | ``steady``; ``duration_s``, ``step_s`` (RK4 step; the
+  duration is a whole number of steps).
+- ``damping``: ``oil`` (DAMPING.md's defaults), ``none``, or a mapping of ``k_ns``, ``k_ew``,
+  ``tau_s``, ``k_t``, ``driver`` (:class:`..core.params.Damping`); default: the compass file's. The
+  damping axes ``damping_k_ns``, ``damping_k_ew``, ``damping_tau_s``, ``damping_k_t`` override it per
+  point. ``valve``: ``open`` | ``closed`` | ``auto`` (:class:`..core.damping.Valve`).
 - ``axes``: a mapping of axis name to a scalar, a list, or a range ``{start, stop, step}`` /
   ``{start, stop, num}`` (stop included); the grid is the product of the axes. Axis names are the
   manoeuvre inputs (:data:`MANOEUVRE_AXES`), ``torque_psd`` and the compass parameters
@@ -34,7 +41,11 @@ class SpecError(ParameterError):
     """A bad sweep SPEC; the message names the key or the point."""
 
 
-MANOEUVRES = ("circulation", "steady", "speed-change", "course-change")
+MANOEUVRES = ("circulation", "steady", "speed-change", "course-change", "legs")
+LEG_KEYS = {"course_deg", "speed_mps", "hold_s", "turn_rate_rad_s", "acceleration_mps2"}
+DAMPING_KEYS = {"k_ns", "k_ew", "tau_s", "k_t", "driver"}
+DAMPING_AXES = ("damping_k_ns", "damping_k_ew", "damping_tau_s", "damping_k_t")
+"""Damping parameters as axes (override the SPEC's ``damping`` per point)."""
 MANOEUVRE_AXES = {
     "latitude_deg": 60.0,
     "speed_mps": 15.0,
@@ -52,6 +63,7 @@ COMPASS_AXES = (
     "pendulous_moment",
     "epsilon_deg",
     "design_latitude_deg",
+    *DAMPING_AXES,
 )
 METRICS = {
     "max_abs_x1": "max_abs_x1_rad",
@@ -66,6 +78,7 @@ METRICS = {
     "final_x2": "final_x2_rad",
     "final_x3": "final_x3_rad",
     "final_x4": "final_x4_rad",
+    "settle_time": "settle_time_s",
 }
 """Metric names in the SPEC and their Parquet columns (SI units in the suffix)."""
 TOP_KEYS = (
@@ -84,6 +97,9 @@ TOP_KEYS = (
     "fixed_latitude",
     "chunk_trajectories",
     "engine",
+    "legs",
+    "damping",
+    "valve",
 )
 REQUIRED = ("compass", "manoeuvre", "duration_s", "step_s", "axes")
 DEFAULT_CHUNK_TRAJECTORIES = 4096
@@ -110,6 +126,9 @@ class SweepSpec:
     engine: str
     source: dict[str, Any]
     digest: str
+    legs: tuple[dict[str, float], ...] = ()
+    damping: Any = None
+    valve: str = "open"
 
     @property
     def n_points(self) -> int:
@@ -172,6 +191,65 @@ def _axis_values(key: str, value: Any) -> tuple[float, ...]:
             raise SpecError(f"{key} repeats a value")
         return values
     return (_number(key, value),)
+
+
+def _legs(value: Any, manoeuvre: str) -> tuple[dict[str, float], ...]:
+    """The ``legs`` list: mappings of :data:`LEG_KEYS` (numbers), required with ``manoeuvre: legs``."""
+    if value is None:
+        if manoeuvre == "legs":
+            raise SpecError("manoeuvre = 'legs' needs the key 'legs' (a list of legs)")
+        return ()
+    if manoeuvre != "legs":
+        raise SpecError(f"legs is given but manoeuvre = {manoeuvre!r}")
+    if not isinstance(value, list) or not value:
+        raise SpecError("legs is not a non-empty list")
+    out = []
+    for k, leg in enumerate(value):
+        if not isinstance(leg, dict):
+            raise SpecError(f"legs[{k}] is not a mapping")
+        for key in leg:
+            if key not in LEG_KEYS:
+                raise SpecError(f"legs[{k}]: unknown key {key!r} (allowed: {', '.join(sorted(LEG_KEYS))})")
+        for key in ("course_deg", "speed_mps"):
+            if key not in leg:
+                raise SpecError(f"legs[{k}]: missing key {key!r}")
+        out.append({key: _number(f"legs[{k}].{key}", v) for key, v in leg.items()})
+    return tuple(out)
+
+
+def _damping(value: Any) -> Any:
+    """``oil``, ``none``/None or a mapping of :data:`DAMPING_KEYS` (checked by building a Damping)."""
+    from ..core.params import Damping
+
+    if value is None or value == "none":
+        return None
+    if value == "oil":
+        return "oil"
+    if not isinstance(value, dict):
+        raise SpecError(f"damping = {value!r} is not oil, none or a mapping")
+    for key in value:
+        if key not in DAMPING_KEYS:
+            raise SpecError(f"damping: unknown key {key!r} (allowed: {', '.join(sorted(DAMPING_KEYS))})")
+    out = {k: (v if k == "driver" else _number(f"damping.{k}", v)) for k, v in value.items()}
+    try:
+        _damping_of(out, {})
+    except ParameterError as error:
+        raise SpecError(str(error)) from None
+    return out
+
+
+def _damping_of(damping: Any, point: dict[str, float]) -> Any:
+    """A :class:`..core.params.Damping` from the SPEC's damping and the point's damping axes."""
+    from ..core.params import Damping
+
+    values: dict[str, Any] = {}
+    if isinstance(damping, dict):
+        values = {("tau" if k == "tau_s" else k): v for k, v in damping.items()}
+    for axis in DAMPING_AXES:
+        if axis in point:
+            name = axis.removeprefix("damping_")
+            values["tau" if name == "tau_s" else name] = point[axis]
+    return Damping(**values)
 
 
 def load_spec(path: str | Path) -> SweepSpec:
@@ -270,6 +348,13 @@ def validate(document: dict[str, Any], base_dir: Path | None = None, *, check: b
     engine = document.get("engine", "auto")
     if engine not in ("auto", "numba", "numpy"):
         raise SpecError(f"engine = {engine!r} is not one of auto, numba, numpy")
+    legs = _legs(document.get("legs"), manoeuvre)
+    damping = _damping(document.get("damping"))
+    valve = document.get("valve", "open")
+    if valve not in ("open", "closed", "auto"):
+        raise SpecError(f"valve = {valve!r} is not one of open, closed, auto")
+    if "settle_time" in metrics and abs(round(1800.0 / step) * step - 1800.0) > 1e-9:
+        raise SpecError(f"metrics: settle_time reads x1 every 30 min: 1800 s is not a whole number of steps of {step!r} s")
     source = {
         "compass": compass,
         "compass_overrides": overrides,
@@ -287,6 +372,12 @@ def validate(document: dict[str, Any], base_dir: Path | None = None, *, check: b
     }
     if "torque_psd" not in axes:
         source["torque_psd"] = torque
+    if legs:
+        source["legs"] = [dict(leg) for leg in legs]
+    if "damping" in document:
+        source["damping"] = damping if isinstance(damping, str) or damping is None else dict(damping)
+    if "valve" in document:
+        source["valve"] = valve
     digest = hashlib.sha256(json.dumps(source, sort_keys=True).encode()).hexdigest()[:16]
     spec = SweepSpec(
         compass=compass,
@@ -305,6 +396,9 @@ def validate(document: dict[str, Any], base_dir: Path | None = None, *, check: b
         engine=engine,
         source=source,
         digest=digest,
+        legs=legs,
+        damping=damping if "damping" in document else "file",
+        valve=valve,
     )
     if check:
         check_points(spec)
@@ -341,7 +435,21 @@ def compass_for(spec: SweepSpec, point: dict[str, float]) -> CompassParameters:
                     params.earth,
                 )
             )
-    return params
+    damping_axes = any(k in point for k in DAMPING_AXES)
+    if spec.damping == "file" and not damping_axes:
+        return params  # the compass file's damping, if any
+    if spec.damping is None and not damping_axes:
+        return params.with_damping(None)
+    base = spec.damping
+    if base == "file":  # damping axes over the file's damping (or over the defaults)
+        from dataclasses import asdict
+
+        file_damping = asdict(params.damping) if params.damping is not None else {}
+        base = {("tau_s" if k == "tau" else k): v for k, v in file_damping.items()}
+    try:
+        return params.with_damping(_damping_of(base, point))
+    except ParameterError as error:
+        raise SpecError(f"point {point_label(point)}: {error}") from None
 
 
 def manoeuvre_for(spec: SweepSpec, point: dict[str, float]) -> Any:
@@ -359,6 +467,23 @@ def manoeuvre_for(spec: SweepSpec, point: dict[str, float]) -> Any:
         return Manoeuvre.circulation(speed, course, spec.value(point, "turn_rate_rad_s"), change)
     if spec.manoeuvre == "steady":
         return Manoeuvre.steady(speed, course)
+    if spec.manoeuvre == "legs":
+        from ..core.motion import Leg, LegSequence
+
+        legs = []
+        for k, leg in enumerate(spec.legs):
+            options = {}
+            if "hold_s" in leg:
+                options["hold"] = leg["hold_s"]
+            if "turn_rate_rad_s" in leg:
+                options["turn_rate"] = leg["turn_rate_rad_s"]
+            if "acceleration_mps2" in leg:
+                options["acceleration"] = leg["acceleration_mps2"]
+            try:
+                legs.append(Leg(math.radians(leg["course_deg"]), leg["speed_mps"], **options))
+            except ParameterError as error:
+                raise SpecError(f"legs[{k}]: {error}") from None
+        return LegSequence(speed, course, tuple(legs))
     if spec.manoeuvre == "speed-change":
         accel = spec.value(point, "acceleration_mps2")
         final = spec.value(point, "final_speed_mps")
