@@ -292,3 +292,62 @@ def test_batch_settle_time_is_the_iso_rule_on_the_scalar_run():
         expected = iso_settling(ref.t, ref.x[0]).settle_time
         assert expected is not None and 3 * 3600 <= expected <= 6 * 3600
         assert result.settle_time[i] == expected
+
+
+@pytest.fixture(scope="module")
+def aot_dir(tmp_path_factory):
+    pytest.importorskip("numba.pycc")
+    from gyrocompass_sim.core._aot_build import build
+
+    folder = tmp_path_factory.mktemp("aot")
+    build(folder)  # numba.pycc and the C compiler: ~20 s
+    return folder
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba to build with")
+@pytest.mark.parametrize("name", [*SCENARIOS, "legs"])
+def test_ahead_of_time_simulate_equals_simulate(aot_dir, monkeypatch, name):
+    from gyrocompass_sim.core import batch
+    from gyrocompass_sim.core._aot_build import load
+
+    monkeypatch.setattr(batch, "_AOT", [load(aot_dir)])
+    assert batch.aot_module() is not None
+    params, lat = roitenberg1964(math.radians(70)), math.radians(70)
+    scenario = LEGS if name == "legs" else SCENARIOS[name]
+    for options in ({}, {"max_step": 0.7, "start": "steady"}, {"fixed_latitude": True}):
+        ref = simulate(params, scenario, lat, 1200.0, 10.0, **options)
+        fast = batch.simulate_compiled(params, scenario, lat, 1200.0, 10.0, **options)
+        np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.alpha, ref.alpha, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.latitude, ref.latitude, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(fast.v_north, ref.v_north, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(fast.t, ref.t)
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba to build with")
+def test_simulate_with_the_ahead_of_time_module_does_not_import_numba(aot_dir, tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(Path(__file__).resolve().parent.parent),
+        "GYROCOMPASS_AOT_DIR": str(aot_dir),
+    }
+    out = tmp_path / "run.csv"
+    code = (
+        "import sys; from gyrocompass_sim.cli import main; "
+        f"main(['simulate', '--latitude-deg', '60', '--scenario', 'circulation', '--duration', '3600', "
+        f"'--output', {str(out)!r}]); "
+        "print(sorted(m for m in sys.modules if m.startswith(('numba', 'scipy'))))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]"
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    ref = simulate(roitenberg1964(math.radians(60)), Circulation(), math.radians(60), 3600.0, 10.0)
+    np.testing.assert_array_equal(rows["t_s"], ref.t)
+    np.testing.assert_allclose(rows["x1_rad"], ref.x[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rows["alpha_rad"], ref.alpha, rtol=0, atol=1e-12)

@@ -740,3 +740,47 @@ def advance(
                     readings[pos, i] = x1s[i]
         sw_ptr[0, b] = sw
         ev_ptr[0, b] = ev
+
+
+def run_serial_py(y, par, pieces, q, t_grid, t_left, sw_step, sw_piece, ev_step, ev_t0, ev_t1, ev_t1_left,
+            ev_piece, rec_step, record):  # fmt: skip
+    """One undamped trajectory from ``y`` (α, β, γ, δ, φ) over the grid ``t_grid`` (``t_left[k]`` the
+    left limit of t_{k+1}) on piece column ``q`` of ``pieces``, switching piece before the steps
+    ``sw_step`` and split into the substeps ``ev_*`` at breakpoints (as :func:`._batch_kernel.advance`);
+    the state (α, β, γ, δ, φ) after step ``rec_step[j] − 1`` goes into ``record[j]`` (sorted; a
+    ``rec_step`` of 0 is the start).
+    ``par`` the constants of :func:`._batch_kernel._rates` (its first ten ``PAR_*`` rows)."""
+    p = (par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7], par[8], par[9])
+    dp = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    y0, y1, y2, y3, y6 = y[0], y[1], y[2], y[3], y[4]
+    y4 = y5 = 0.0
+    j = 0
+    while j < rec_step.shape[0] and rec_step[j] == 0:
+        record[j, 0], record[j, 1], record[j, 2], record[j, 3], record[j, 4] = y0, y1, y2, y3, y6
+        j += 1
+    sw = 0
+    ev = 0
+    for k in range(t_grid.shape[0] - 1):
+        while sw < sw_step.shape[0] and sw_step[sw] == k:
+            q = sw_piece[sw]
+            sw += 1
+        if ev < ev_step.shape[0] and ev_step[ev] == k:
+            while ev < ev_step.shape[0] and ev_step[ev] == k:
+                s0 = ev_t0[ev]
+                y0, y1, y2, y3, y4, y5, y6 = _rk4_exact(
+                    y0, y1, y2, y3, y4, y5, y6, s0, ev_t1[ev] - s0, ev_t1_left[ev], p, dp,
+                    _piece(pieces, ev_piece[ev]), 0.0, 0.0, 0.0, 0.0, False,
+                )  # fmt: skip
+                ev += 1
+        else:
+            t = t_grid[k]
+            y0, y1, y2, y3, y4, y5, y6 = _rk4_exact(
+                y0, y1, y2, y3, y4, y5, y6, t, t_grid[k + 1] - t, t_left[k], p, dp, _piece(pieces, q),
+                0.0, 0.0, 0.0, 0.0, False,
+            )  # fmt: skip
+        while j < rec_step.shape[0] and rec_step[j] == k + 1:
+            record[j, 0], record[j, 1], record[j, 2], record[j, 3], record[j, 4] = y0, y1, y2, y3, y6
+            j += 1
+
+
+run_serial = njit(fastmath=_FLAGS, cache=CACHE)(run_serial_py)

@@ -919,6 +919,27 @@ def _rk4_numpy(
     return y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+_AOT: list[Any] = []
+
+
+def aot_module() -> Any:
+    """The ahead-of-time build of the single-trajectory kernel (:mod:`._aot_build`) if it is there and
+    not disabled by ``GYROCOMPASS_NO_AOT``, else None (looked up once per process)."""
+    import os
+
+    if not _AOT:
+        module = None
+        if not os.environ.get("GYROCOMPASS_NO_AOT"):
+            from ._aot_build import load
+
+            try:
+                module = load()
+            except (ImportError, OSError):
+                module = None
+        _AOT.append(module)
+    return _AOT[0]
+
+
 def simulate_compiled(
     params: CompassParameters,
     scenario: Scenario,
@@ -930,16 +951,20 @@ def simulate_compiled(
     """:func:`.integrate.simulate` through the compiled kernel, or None when it does not apply.
 
     It applies to the undamped nonlinear model with ``method='rk4'``, no random torque, a scenario with a
-    batch form (:func:`integrate_batch`), numba installed and no option it does not know (so a future
-    option of ``simulate`` falls back to it). The result equals ``simulate``'s to rounding (RK4 on the
+    batch form (:func:`integrate_batch`), the ahead-of-time module (:func:`aot_module`, no numba import)
+    or numba installed, and no option it does not know (so a future option of ``simulate`` falls back
+    to it). The result equals ``simulate``'s to rounding (RK4 on the
     grid of the output times split into equal substeps ≤ ``max_step``, steps split at breakpoints).
     """
     from .equilibrium import steady_start, zero_start
     from .integrate import SimulationResult
 
     known = {"start", "model", "fixed_latitude", "torque_psd", "seed", "method", "max_step"}
-    if set(options) - known or not numba_available() or params.damping is not None:
+    if set(options) - known or params.damping is not None:
         return None  # the single compiled trajectory is the undamped (1.25)
+    aot = aot_module()
+    if aot is None and not numba_available():
+        return None
     if options.get("model", "nonlinear") != "nonlinear" or options.get("method", "rk4") != "rk4":
         return None
     if any(float(v) != 0.0 for v in options.get("torque_psd", (0.0, 0.0, 0.0, 0.0))):
@@ -957,30 +982,37 @@ def simulate_compiled(
     params.check_latitude(latitude, "latitude")
 
     n_out = int(math.floor(duration / output_interval + 1e-9)) + 1
-    per_output = max(1, math.ceil(output_interval / max_step - 1e-9))
     t_out = np.arange(n_out) * output_interval
-    # The grid of simulate(): each output interval split into equal substeps ≤ max_step.
-    t_grid = (
-        t_out[:-1, None] + (t_out[1:] - t_out[:-1])[:, None] * (np.arange(per_output) / per_output)
-    ).ravel()
-    t_grid = np.append(t_grid, t_out[-1])
+    # The grid of simulate()'s RK4: the output times and breakpoints, each interval split into equal
+    # substeps ≤ max_step at t0 + k·h (integrate._rk4_over_grid); no step then holds a breakpoint.
+    edges = np.array(sorted(set(t_out.tolist()) | set(scenario.breakpoints(float(t_out[-1])))))
+    width = np.diff(edges)
+    count = np.maximum(1, np.ceil(width / max_step - 1e-9)).astype(np.int64)
+    first = np.repeat(np.cumsum(count) - count, count)
+    t_grid = np.append(
+        np.repeat(edges[:-1], count) + (np.arange(count.sum()) - first) * np.repeat(width / count, count),
+        edges[-1],
+    )
     t_left = np.nextafter(t_grid[1:], t_grid[:-1])
+    rec_step = np.searchsorted(t_grid, t_out).astype(np.int64)
     v = scenario.velocity(0.0)
     motion = MotionInput(latitude, v.v_east, v.v_north, v.a_east, v.a_north)
     y = np.array(
         [*(zero_start(motion, params) if start == "zero" else steady_start(motion, params)), latitude]
     )
     c = _constants([params], bool(options.get("fixed_latitude", False)))
-    pieces = _pieces([scenario], [None], float(t_grid[-1]), output_interval / per_output)
+    pieces = _pieces([scenario], [None], float(t_grid[-1]), float(np.median(np.diff(t_grid))))
     c["_pieces"] = pieces
-    n_steps = len(t_grid) - 1
-    record = np.empty((n_out, N_STATE, 1))
-    record[0, :, 0] = y
-    state = y.reshape(N_STATE, 1).copy()
-    run = _Run(state, c, np.zeros((4, 1)), t_grid, t_left, 0.0, np.zeros((4, 1)), np.full(1, -1, np.int64),
-               per_output, record, 0, np.empty((0, 1)), 1)  # fmt: skip
-    run.advance_numba(np.zeros((n_steps, 0, 0)), 0, n_steps)
-    states = record[:, :, 0]
+    if aot is not None:  # the ahead-of-time build: no numba import (start-up time)
+        run_serial = aot.run_one
+    else:
+        from ._batch_kernel import run_serial
+    ev = _events(pieces, t_grid, 1)
+    states = np.empty((n_out, N_STATE))
+    run_serial(
+        y, _packed(c)[:, 0].copy(), pieces.table, int(pieces.at(0.0)[0]), t_grid, t_left, ev.sw_step,
+        ev.sw_piece, ev.step, ev.t0, ev.t1, ev.t1_left, ev.piece, rec_step, states,
+    )  # fmt: skip
     if not np.all(np.isfinite(states)):
         raise FloatingPointError("the compass state became non-finite")
     # The columns of integrate._result, vectorised: α* (3.3) and δ* (4.2) at the current V and φ.
