@@ -4,9 +4,12 @@ Goals: ``gyrocompass-sim theory`` <= 0.3 s and a 24 h circulation ``simulate`` <
 process. Each command runs as ``python -m gyrocompass_sim.cli ...`` with this source tree first on
 PYTHONPATH; the bare interpreter and ``import numpy`` are measured in the same run as baselines (the
 machine is shared: read the ratios). ``--before DIR`` also times another source tree (for example
-``git archive <commit> | tar -x -C DIR``) in the same run. Writes bench/results_startup.json.
+``git archive <commit> | tar -x -C DIR``) in the same run. ``simulate`` uses the ahead-of-time
+module when it is built (``python -m gyrocompass_sim.core._aot_build``; ``--build`` does it first);
+``simulate_24h_circulation_jit`` is the same run with it disabled (``GYROCOMPASS_NO_AOT``: numba JIT
+from its cache). Writes bench/results_startup.json.
 
-    .venv/bin/python bench/bench_startup.py [--repeats 7] [--before /tmp/before]
+    .venv/bin/python bench/bench_startup.py [--repeats 7] [--before /tmp/before] [--build]
 """
 
 from __future__ import annotations
@@ -38,12 +41,13 @@ COMMANDS = {
         "86400",
         "--output",
         "{out}",
+        "--overwrite",
     ],  # fmt: skip
 }
 
 
-def median_wall(args: list[str], tree: Path, repeats: int) -> float:
-    env = {**os.environ, "PYTHONPATH": str(tree)}
+def median_wall(args: list[str], tree: Path, repeats: int, extra_env: dict[str, str] | None = None) -> float:
+    env = {**os.environ, "PYTHONPATH": str(tree), **(extra_env or {})}
     times = []
     with tempfile.TemporaryDirectory() as tmp:
         args = [a.replace("{out}", str(Path(tmp) / "out.csv")) for a in args]
@@ -63,11 +67,22 @@ def main() -> None:
         "--before", type=Path, default=None, help="another source tree to time in the same run"
     )
     parser.add_argument("--output", default=str(Path(__file__).with_name("results_startup.json")))
+    parser.add_argument("--build", action="store_true", help="build the ahead-of-time module first")
     args = parser.parse_args()
+    sys.path.insert(0, str(ROOT))
+    from gyrocompass_sim.core import _aot_build
+
+    if args.build:
+        _aot_build.build()
     trees = {"after": ROOT} | ({"before": args.before} if args.before else {})
     report: dict = {"repeats": args.repeats, "goals_s": {"theory": 0.3, "simulate_24h_circulation": 0.5}}
     for label, tree in trees.items():
         report[label] = {name: median_wall(cmd, tree, args.repeats) for name, cmd in COMMANDS.items()}
+    report["after"]["simulate_24h_circulation_jit"] = median_wall(
+        COMMANDS["simulate_24h_circulation"], ROOT, args.repeats, {"GYROCOMPASS_NO_AOT": "1"}
+    )
+    report["aot_module_built"] = _aot_build.load() is not None
+    report["load_average"] = os.getloadavg()
     after = report["after"]
     report["net_of_numpy_import_s"] = {
         name: after[name] - after["import_numpy"] for name in ("theory", "simulate_24h_circulation")

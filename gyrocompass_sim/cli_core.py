@@ -292,8 +292,8 @@ def write_csv(path: Path | str, header: tuple[str, ...], rows: np.ndarray) -> No
     try:
         writer = csv.writer(target)
         writer.writerow(header)
-        for row in np.asarray(rows, dtype=float).tolist():
-            writer.writerow([repr(v) for v in row])
+        # csv formats a float with str(), which is repr() (shortest round-trip): full precision
+        writer.writerows(np.asarray(rows, dtype=float).tolist())
     finally:
         if target is not sys.stdout:
             target.close()
