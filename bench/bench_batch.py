@@ -4,9 +4,10 @@ the same run, on one core. Goal (issue 10): >= 2e7 trajectory-steps/s for a batc
 Every figure is a median over ``--repeats``; ratios are against the baselines measured in the same run.
 The scalar limit is estimated two ways: for the Python scalar path, 4 evaluations of the right-hand
 side per RK4 step (the step cannot be faster than its four rates_from_frame calls); for compiled
-code, the floating-point operations of one RK4 trajectory-step divided by the core's measured
-throughput of the same kind of arithmetic (the kernel's own sincos polynomial run in a vectorised
-loop). Writes bench/results_batch.json.
+code, the 512-bit arithmetic instructions of one trajectory-step (counted in the kernel's assembly)
+against the rate this core retires them in the kernel's own sincos loop (:func:`compiled_limit`).
+The damped batch (oil vessel, auto valve, a fifth of it on legs) is timed too. The load average is
+recorded (the machine is shared). Writes bench/results_batch.json.
 
     .venv/bin/python bench/bench_batch.py [--repeats 3] [--batch 10000] [--duration 600]
 """
@@ -17,6 +18,7 @@ import argparse
 import json
 import math
 import os
+import re
 import statistics
 import time
 from pathlib import Path
@@ -25,6 +27,10 @@ import numpy as np
 
 from gyrocompass_sim.core import (
     Circulation,
+    Damping,
+    Leg,
+    LegSequence,
+    Valve,
     ModelConstants,
     MotionInput,
     monte_carlo,
@@ -55,6 +61,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=600.0)
     parser.add_argument("--output", default=str(Path(__file__).with_name("results_batch.json")))
     args = parser.parse_args()
+    # compile afresh (the kernel is imported later): inspect_asm needs it for compiled_limit
+    os.environ.setdefault("GYROCOMPASS_NO_JIT_CACHE", "1")
     try:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     except (AttributeError, OSError):
@@ -125,6 +133,21 @@ def main() -> None:
 
             rate = n * dur / step / median_time(run, args.repeats)
             report[f"batch_{engine}_{label}_trajectory_steps_per_s"] = rate
+    if numba_available():
+        # The damped batch (DAMPING.md oil vessel, valve auto: the manoeuvres close it), legs included.
+        damped = PARAMS.with_damping(Damping())
+        legs = LegSequence(
+            10.0, 0.0, (Leg(0.0, 10.0, hold=60.0), Leg(math.radians(120), 14.0, turn_rate=math.radians(2)))
+        )
+        mixed = [legs if i % 5 == 4 else manoeuvres[i] for i in range(n)]
+        start6 = _initial_states([damped] * n, list(lats), mixed, ["zero"] * n, 7)
+        integrate_batch(damped, lats[:5], mixed[:5], 2.0, step, valve=Valve("auto"))
+
+        def run_damped():
+            integrate_batch(damped, lats, mixed, duration, step, initial_state=start6, valve=Valve("auto"))
+
+        rate = n * duration / step / median_time(run_damped, args.repeats)
+        report["batch_numba_damped_trajectory_steps_per_s"] = rate
     best = report.get(
         "batch_numba_deterministic_trajectory_steps_per_s",
         report["batch_numpy_deterministic_trajectory_steps_per_s"],
@@ -135,29 +158,36 @@ def main() -> None:
         report.update(compiled_limit(n))
         report["fraction_of_compiled_limit"] = best / report["compiled_limit_trajectory_steps_per_s"]
     report["goal_2e7_met"] = best >= 2e7
+    report["load_average"] = os.getloadavg()
     print(json.dumps(report, indent=2))
     Path(args.output).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
 
 
-# Floating-point work of one RK4 trajectory-step of the kernel, counted from _batch_kernel.py:
-# per stage 4 sincos (each ~38 flops: reduction 7, two polynomials 24, quadrant 7), the rates of
-# §5.3 with the frame (1.2), (1.14) (~120 flops, one division); 3 course sincos and 3 velocity
-# evaluations (~14 each), 3 latitude shifts (~14 each), the RK4 combination (~40), the metrics
-# update (sincos, atan2 ~30, velocity, ~30 more).
-FLOPS_PER_STEP = 4 * (4 * 38 + 120) + 3 * (38 + 14) + 3 * 14 + 40 + (38 + 14 + 30 + 30)
+ARITHMETIC = re.compile(r"^\s*v(?:fn?m(?:add|sub)\d+|add|sub|mul|div|sqrt|max|min|and|xor|or|rndscale|cmp\w*|blendm)pd\s.*%zmm")
+
+
+def _vector_ops(dispatcher) -> int:
+    """512-bit arithmetic instructions (FMA, add, mul, div, sqrt, min/max, logic, compares, rounding,
+    blends) in a compiled function: one per 8 trajectories in a vectorised loop."""
+    asm = "\n".join(dispatcher.inspect_asm().values())
+    return sum(1 for line in asm.splitlines() if ARITHMETIC.match(line))
 
 
 def compiled_limit(n: int) -> dict:
-    """Flop throughput of the kernel's own vectorised sincos loop on this core -> steps/s bound."""
+    """A bound from this core's throughput: the 512-bit arithmetic instructions per trajectory-step of
+    the kernel's loops (``_main4`` + ``_finish``, counted in their assembly, over 8 lanes) against the
+    instructions per second the core retires in a vectorised loop of the kernel's own sincos (pure
+    arithmetic, no spills, no loads to speak of). Loads, stores and spills are left out of both, so
+    this is the arithmetic limit of this formulation on this core."""
     from numba import njit, prange
 
-    from gyrocompass_sim.core._batch_kernel import sincos
+    from gyrocompass_sim.core import _batch_kernel as kernel
 
     @njit(parallel=True, fastmath={"contract"})
     def loop(x, out, reps):
         for _ in range(reps):
             for i in prange(x.shape[0]):
-                s, c = sincos(x[i])
+                s, c = kernel.sincos(x[i])
                 out[i] = s + c
         return out
 
@@ -166,11 +196,13 @@ def compiled_limit(n: int) -> dict:
     loop(x, out, 1)
     reps = 200
     seconds = median_time(lambda: loop(x, out, reps), 3)
-    flops_per_s = 39 * n * reps / seconds
+    per_sincos = _vector_ops(loop)  # the loop body: one sincos and an add, per 8 lanes
+    ops_per_s = per_sincos * (n / 8) * reps / seconds
+    per_step = _vector_ops(kernel._main4) + _vector_ops(kernel._finish)
     return {
-        "compiled_flops_per_trajectory_step": FLOPS_PER_STEP,
-        "measured_vector_flops_per_s": flops_per_s,
-        "compiled_limit_trajectory_steps_per_s": flops_per_s / FLOPS_PER_STEP,
+        "vector_ops_per_8_trajectory_steps": per_step,
+        "vector_ops_per_s_in_sincos_loop": ops_per_s,
+        "compiled_limit_trajectory_steps_per_s": 8 * ops_per_s / per_step,
     }
 
 
