@@ -30,9 +30,9 @@ from gyrocompass_sim.core import (
     Damping,
     Leg,
     LegSequence,
-    Valve,
     ModelConstants,
     MotionInput,
+    Valve,
     monte_carlo,
     roitenberg1964,
     simulate,
@@ -163,7 +163,9 @@ def main() -> None:
     Path(args.output).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
 
 
-ARITHMETIC = re.compile(r"^\s*v(?:fn?m(?:add|sub)\d+|add|sub|mul|div|sqrt|max|min|and|xor|or|rndscale|cmp\w*|blendm)pd\s.*%zmm")
+ARITHMETIC = re.compile(
+    r"^\s*v(?:fn?m(?:add|sub)\d+|add|sub|mul|div|sqrt|max|min|and|xor|or|rndscale|cmp\w*|blendm)pd\s.*%zmm"
+)
 
 
 def _vector_ops(dispatcher) -> int:

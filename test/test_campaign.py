@@ -312,7 +312,12 @@ def test_a_legs_sweep_with_damping_matches_the_scalar_path_and_reports_settle_ti
         "legs": legs,
         "duration_s": 4 * 3600,
         "step_s": 1.0,
-        "axes": {"latitude_deg": [50, 65], "speed_mps": 10, "initial_course_deg": 0, "damping_k_ns": [0.5, 0.7]},
+        "axes": {
+            "latitude_deg": [50, 65],
+            "speed_mps": 10,
+            "initial_course_deg": 0,
+            "damping_k_ns": [0.5, 0.7],
+        },
         "damping": "oil",
         "valve": "auto",
         "metrics": ["max_abs_x1", "rms_x1", "final_x1", "settle_time"],

@@ -12,12 +12,12 @@ from gyrocompass_sim.core import (
     LegSequence,
     ParameterError,
     SteadyCourse,
+    Valve,
     course_change,
     roitenberg1964,
     simulate,
     space,
     speed_change,
-    Valve,
 )
 from gyrocompass_sim.core.batch import Manoeuvre, integrate_batch, numba_available
 
@@ -236,7 +236,15 @@ def test_damped_batch_equals_the_scalar_damped_path(engine):
     recorded = result.record_x()
     for i, (params, lat, scenario, valve, psd) in enumerate(cases):
         ref = simulate(
-            params, scenario, lat, duration, step, max_step=step, valve=valve, torque_psd=(0, 0, psd, 0), seed=i
+            params,
+            scenario,
+            lat,
+            duration,
+            step,
+            max_step=step,
+            valve=valve,
+            torque_psd=(0, 0, psd, 0),
+            seed=i,
         )
         np.testing.assert_allclose(recorded[:, :, i].T, ref.x[:, ::20], rtol=0, atol=1e-12)
         final = [ref.alpha[-1], ref.beta[-1], ref.gamma[-1], ref.delta[-1], ref.b_ns[-1], ref.b_ew[-1]]
@@ -246,7 +254,11 @@ def test_damped_batch_equals_the_scalar_damped_path(engine):
         flowed = abs(result.state[4, i] - ref.b_ns[0])
         if valve.mode == "closed":  # the oil is frozen (D.2)
             assert flowed == 0.0
-        elif valve.mode == "open" and params.damping.driver == "apparent" and scenario is not SCENARIOS["steady"]:
+        elif (
+            valve.mode == "open"
+            and params.damping.driver == "apparent"
+            and scenario is not SCENARIOS["steady"]
+        ):
             assert flowed > 1e-5  # it flows toward the manoeuvre's apparent vertical
 
 
@@ -283,9 +295,7 @@ def test_batch_settle_time_is_the_iso_rule_on_the_scalar_run():
     v = scenario.velocity(0.0)
     motion = MotionInput(lat, v.v_east, v.v_north)
     four = zero_start(motion, params)
-    starts = np.array(
-        [[*oil_at_rest((four[0] + e, *four[1:]), motion, params), lat] for e in errors]
-    ).T
+    starts = np.array([[*oil_at_rest((four[0] + e, *four[1:]), motion, params), lat] for e in errors]).T
     result = integrate_batch(params, lat, scenario, duration, 1.0, initial_state=starts, settle=True)
     for i, e in enumerate(errors):
         ref = simulate(params, scenario, lat, duration, 60.0, initial_heading_error=e)

@@ -219,7 +219,6 @@ def _legs(value: Any, manoeuvre: str) -> tuple[dict[str, float], ...]:
 
 def _damping(value: Any) -> Any:
     """``oil``, ``none``/None or a mapping of :data:`DAMPING_KEYS` (checked by building a Damping)."""
-    from ..core.params import Damping
 
     if value is None or value == "none":
         return None
@@ -354,7 +353,9 @@ def validate(document: dict[str, Any], base_dir: Path | None = None, *, check: b
     if valve not in ("open", "closed", "auto"):
         raise SpecError(f"valve = {valve!r} is not one of open, closed, auto")
     if "settle_time" in metrics and abs(round(1800.0 / step) * step - 1800.0) > 1e-9:
-        raise SpecError(f"metrics: settle_time reads x1 every 30 min: 1800 s is not a whole number of steps of {step!r} s")
+        raise SpecError(
+            f"metrics: settle_time reads x1 every 30 min: 1800 s is not a whole number of steps of {step!r} s"
+        )
     source = {
         "compass": compass,
         "compass_overrides": overrides,

@@ -7,7 +7,8 @@ writes the extension module ``_rk4_aot`` into DIR (default :func:`default_dir`, 
 folder named after a hash of the kernel's source, so an edited kernel is never run from a stale
 build). :func:`.batch.simulate_compiled` uses it when it is there and falls back to the JIT kernel
 otherwise. The module is :func:`._batch_kernel.run_serial_py` compiled ahead of time (the JIT engine runs the
-same function as :func:`._batch_kernel.run_serial`); it needs numpy only. Building needs numba and a C compiler.
+same function as :func:`._batch_kernel.run_serial`); it needs numpy only. Building needs numba and a
+C compiler.
 """
 
 from __future__ import annotations
@@ -16,9 +17,13 @@ import hashlib
 import os
 import sys
 from pathlib import Path
+from types import ModuleType
 
 MODULE = "_rk4_aot"
-SIGNATURE = "void(f8[:], f8[:], f8[:,:], i8, f8[:], f8[:], i8[:], i8[:], i8[:], f8[:], f8[:], f8[:], i8[:], i8[:], f8[:,:])"
+SIGNATURE = (
+    "void(f8[:], f8[:], f8[:,:], i8, f8[:], f8[:], i8[:], i8[:], i8[:], f8[:], f8[:], f8[:], i8[:], i8[:],"
+    " f8[:,:])"
+)
 
 
 def source_tag() -> str:
@@ -60,7 +65,7 @@ def build(output_dir: str | Path | None = None) -> Path:
     return found
 
 
-def load(directory: str | Path | None = None):  # type: ignore[no-untyped-def]
+def load(directory: str | Path | None = None) -> ModuleType | None:
     """The built module from ``directory`` (default :func:`default_dir`), or None if it is not there."""
     import importlib.machinery
     import importlib.util

@@ -21,14 +21,16 @@ when damped, and the latitude φ last (all rad). Per-trajectory constants, ``par
 from __future__ import annotations
 
 import math
-
 import os
+from typing import Any
 
 import numba
 import numpy as np
 from numba import njit, prange
 
 CACHE = not bool(os.environ.get("GYROCOMPASS_NO_JIT_CACHE"))
+Index = int | np.unsignedinteger[Any]
+"""A trajectory index: the loops use unsigned ones (no wraparound code, so LLVM vectorises them)."""
 
 
 def _prefer_512_bit_vectors() -> bool:
@@ -39,15 +41,15 @@ def _prefer_512_bit_vectors() -> bool:
 
     if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("GYROCOMPASS_VECTOR_256"):
         return False
-    if "_toplevel_target_context" in vars(cpu_target) or numba.config.CPU_FEATURES is not None:
+    if "_toplevel_target_context" in vars(cpu_target) or getattr(numba.config, "CPU_FEATURES", None):
         return False  # compiled code exists already: its cache key must stay that of its features
+    import llvmlite.binding as llvm  # type: ignore[import-untyped]
     from numba.core.codegen import get_host_cpu_features
-    import llvmlite.binding as llvm
 
     features = get_host_cpu_features()
     if not llvm.get_host_cpu_features().get("avx512f", False) or not features:
         return False
-    numba.config.CPU_FEATURES = features + ",-prefer-256-bit"
+    setattr(numba.config, "CPU_FEATURES", features + ",-prefer-256-bit")  # noqa: B010 - not in its stubs
     return True
 
 
@@ -187,7 +189,11 @@ def _rot(s: float, c: float, d: float) -> tuple[float, float, float]:
     of sin d and cos d stop at d^9/9! and d^10/10! (the first omitted terms are < 3e-18 at |d| = 1/8)."""
     z = d * d
     sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362880.0))))
-    cd = 1.0 - 0.5 * z + z * z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40320.0 + z * (-1.0 / 3628800.0))))
+    cd = (
+        1.0
+        - 0.5 * z
+        + z * z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40320.0 + z * (-1.0 / 3628800.0))))
+    )
     return s * cd + c * sd, c * cd - s * sd, z
 
 
@@ -211,10 +217,25 @@ def velocity(
 
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
 def _rates(
-    sa: float, ca: float, sb: float, cb: float, sg: float, cg: float, sd: float, cd: float,
-    s_phi: float, c_phi: float, ve: float, vn: float, ae: float, an: float,
+    sa: float,
+    ca: float,
+    sb: float,
+    cb: float,
+    sg: float,
+    cg: float,
+    sd: float,
+    cd: float,
+    s_phi: float,
+    c_phi: float,
+    ve: float,
+    vn: float,
+    ae: float,
+    an: float,
     p: tuple[float, float, float, float, float, float, float, float, float, float],
-    m_zeta: float, m_xstar: float, m_z: float, m_y1: float,
+    m_zeta: float,
+    m_xstar: float,
+    m_z: float,
+    m_y1: float,
 ) -> tuple[float, float, float, float, float]:
     """(α', β', γ', δ', φ') of (1.25) solved as in PHYSICS.md §5.3, frame (1.2) and W (1.14), v_ζ = 0,
     from the sines and cosines of the angles and of φ.
@@ -254,11 +275,29 @@ def _rates(
 
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
 def _rates6(
-    sa: float, ca: float, sb: float, cb: float, sg: float, cg: float, sd: float, cd: float,
-    bn: float, be: float, s_phi: float, c_phi: float, ve: float, vn: float, ae: float, an: float,
+    sa: float,
+    ca: float,
+    sb: float,
+    cb: float,
+    sg: float,
+    cg: float,
+    sd: float,
+    cd: float,
+    bn: float,
+    be: float,
+    s_phi: float,
+    c_phi: float,
+    ve: float,
+    vn: float,
+    ae: float,
+    an: float,
     p: tuple[float, float, float, float, float, float, float, float, float, float],
-    dp: tuple[float, float, float, float, float, float], valve: float,
-    m_zeta: float, m_xstar: float, m_z: float, m_y1: float,
+    dp: tuple[float, float, float, float, float, float],
+    valve: float,
+    m_zeta: float,
+    m_xstar: float,
+    m_z: float,
+    m_y1: float,
 ) -> tuple[float, float, float, float, float, float, float]:
     """(α', β', γ', δ', b_ns', b_ew', φ'): :func:`_rates` with the oil vessel (D.1)–(D.3), the tilt damper
     (D.4) and the flow (D.2), the arithmetic of :func:`.damping.damped_rates_from_frame`.
@@ -289,7 +328,8 @@ def _rates6(
     inv_g = 1.0 / math.sqrt(aw1 * aw1 + aw2 * aw2 + up * up)  # 1/G, G = |g_eff|
     theta_ns = _asin((aw1 * z_e + aw2 * z_n + up * z_u) * inv_g)
     theta_ew = _asin((aw1 * x_e + aw2 * x_n + up * x_u) * inv_g)
-    # (D.3), (D.4): M·ζ̂ = −P_ns b_ns x_U + P_ew b_ew z_U − k_t lP θ_ns, M·x̂* = −P_ns b_ns cos γ, M·ẑ = P_ew b_ew
+    # (D.3), (D.4): M·ζ̂ = −P_ns b_ns x_U + P_ew b_ew z_U − k_t lP θ_ns, M·x̂* = −P_ns b_ns cos γ,
+    # M·ẑ = P_ew b_ew
     m_ns = p_ns * bn
     m_ew = p_ew * be
     m_zeta = m_zeta + (-m_ns * cb * sg + m_ew * sb - p_tilt * theta_ns)
@@ -315,7 +355,9 @@ def _rates6(
 
 
 @njit(inline="always", cache=CACHE)
-def _par(par: np.ndarray, i: int) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+def _par(
+    par: np.ndarray, i: Index
+) -> tuple[float, float, float, float, float, float, float, float, float, float]:
     """The constants of trajectory i as a tuple of scalars (see :func:`_rates`)."""
     return (
         par[PAR_TWO_B, i], par[PAR_KAPPA, i], par[PAR_LP, i], par[PAR_LM, i], par[PAR_COS_EPS, i],
@@ -324,7 +366,7 @@ def _par(par: np.ndarray, i: int) -> tuple[float, float, float, float, float, fl
 
 
 @njit(inline="always", cache=CACHE)
-def _dpar(par: np.ndarray, i: int) -> tuple[float, float, float, float, float, float]:
+def _dpar(par: np.ndarray, i: Index) -> tuple[float, float, float, float, float, float]:
     """The damping constants of trajectory i (see :func:`_rates6`)."""
     return (
         par[PAR_P_NS, i], par[PAR_P_EW, i], par[PAR_P_TILT, i], par[PAR_INV_TAU, i], par[PAR_GRAVITY, i],
@@ -334,11 +376,26 @@ def _dpar(par: np.ndarray, i: int) -> tuple[float, float, float, float, float, f
 
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
 def _stage(
-    z0: float, z1: float, z2: float, z3: float, z4: float, z5: float, z6: float, tau: float,
-    p: tuple, dp: tuple, mo: tuple, m0: float, m1: float, m2: float, m3: float, damped: bool,
+    z0: float,
+    z1: float,
+    z2: float,
+    z3: float,
+    z4: float,
+    z5: float,
+    z6: float,
+    tau: float,
+    p: tuple,
+    dp: tuple,
+    mo: tuple,
+    m0: float,
+    m1: float,
+    m2: float,
+    m3: float,
+    damped: bool,
 ) -> tuple[float, float, float, float, float, float, float]:
     """The seven rates (α', β', γ', δ', b_ns', b_ew', φ') at (z, tau), every sine and cosine afresh; the
-    oil rates are 0 when not ``damped``. ``mo`` = (s, s', t_s, c, c', t_c, valve) of the piece."""  # fmt: skip
+    oil rates are 0 when not ``damped``. ``mo`` = (s, s', t_s, c, c', t_c, valve) of the piece.
+    """  # fmt: skip
     ve, vn, ae, an = velocity(tau, mo[0], mo[1], mo[2], mo[3], mo[4], mo[5])
     sa, ca = sincos(z0)
     sb, cb = sincos(z1)
@@ -346,16 +403,33 @@ def _stage(
     sd, cd = sincos(z3)
     sp, cp = sincos(z6)
     if damped:
-        return _rates6(sa, ca, sb, cb, sg, cg, sd, cd, z4, z5, sp, cp, ve, vn, ae, an, p, dp, mo[6], m0, m1, m2, m3)
+        return _rates6(
+            sa, ca, sb, cb, sg, cg, sd, cd, z4, z5, sp, cp, ve, vn, ae, an, p, dp, mo[6], m0, m1, m2, m3
+        )
     r0, r1, r2, r3, r4 = _rates(sa, ca, sb, cb, sg, cg, sd, cd, sp, cp, ve, vn, ae, an, p, m0, m1, m2, m3)
     return r0, r1, r2, r3, 0.0, 0.0, r4
 
 
 @njit(fastmath=_FLAGS, cache=CACHE)
 def _rk4_exact(
-    y0: float, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float,
-    t: float, h: float, tl: float, p: tuple, dp: tuple, mo: tuple,
-    m0: float, m1: float, m2: float, m3: float, damped: bool,
+    y0: float,
+    y1: float,
+    y2: float,
+    y3: float,
+    y4: float,
+    y5: float,
+    y6: float,
+    t: float,
+    h: float,
+    tl: float,
+    p: tuple,
+    dp: tuple,
+    mo: tuple,
+    m0: float,
+    m1: float,
+    m2: float,
+    m3: float,
+    damped: bool,
 ) -> tuple[float, float, float, float, float, float, float]:
     """One classical RK4 step from t over h with every sine and cosine evaluated afresh (the reference
     form; used for substeps at breakpoints and for steps whose increments exceed MAX_ROT). The last stage
@@ -363,7 +437,9 @@ def _rk4_exact(
     does. The state is (α, β, γ, δ, b_ns, b_ew, φ) (the oil unused when not ``damped``); ``mo`` the
     piece of motion (see :func:`_stage`). Scalars and tuples only: no array is aliased."""  # fmt: skip
     h2 = 0.5 * h
-    k10, k11, k12, k13, k14, k15, k16 = _stage(y0, y1, y2, y3, y4, y5, y6, t, p, dp, mo, m0, m1, m2, m3, damped)
+    k10, k11, k12, k13, k14, k15, k16 = _stage(
+        y0, y1, y2, y3, y4, y5, y6, t, p, dp, mo, m0, m1, m2, m3, damped
+    )
     k20, k21, k22, k23, k24, k25, k26 = _stage(
         y0 + h2 * k10, y1 + h2 * k11, y2 + h2 * k12, y3 + h2 * k13, y4 + h2 * k14, y5 + h2 * k15,
         y6 + h2 * k16, t + h2, p, dp, mo, m0, m1, m2, m3, damped,
@@ -389,14 +465,22 @@ def _rk4_exact(
 
 
 @njit(inline="always", cache=CACHE)
-def _piece(mo: np.ndarray, j: int) -> tuple[float, float, float, float, float, float, float]:
+def _piece(mo: np.ndarray, j: Index) -> tuple[float, float, float, float, float, float, float]:
     """Column j of a piece table as (s, s', t_s, c, c', t_c, valve)."""
-    return mo[MOT_S, j], mo[MOT_SR, j], mo[MOT_TS, j], mo[MOT_C, j], mo[MOT_CR, j], mo[MOT_TC, j], mo[MOT_VALVE, j]
+    return (
+        mo[MOT_S, j],
+        mo[MOT_SR, j],
+        mo[MOT_TS, j],
+        mo[MOT_C, j],
+        mo[MOT_CR, j],
+        mo[MOT_TC, j],
+        mo[MOT_VALVE, j],
+    )
 
 
 @njit(inline="always", fastmath=_FLAGS, cache=CACHE)
 def _motion3(
-    mot: np.ndarray, i: int, t: float, h2: float, tl: float
+    mot: np.ndarray, i: Index, t: float, h2: float, tl: float
 ) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
     """(v_E, v_N, v_E', v_N') of trajectory i at t, t + h/2 and the left limit of t + h on its present
     piece: one sincos of the course at t, the other two by the piece's rotations through ψ'·h/2 and ψ'·h."""
@@ -420,9 +504,20 @@ def _motion3(
 
 @njit(parallel=True, fastmath=_FLAGS, cache=CACHE)
 def _main4(
-    lo: int, hi: int, state: np.ndarray, new: np.ndarray, trig: np.ndarray, tnew: np.ndarray,
-    vel: np.ndarray, flag: np.ndarray, mom: np.ndarray, par: np.ndarray, mot: np.ndarray,
-    t: float, h: float, tl: float,
+    lo: int,
+    hi: int,
+    state: np.ndarray,
+    new: np.ndarray,
+    trig: np.ndarray,
+    tnew: np.ndarray,
+    vel: np.ndarray,
+    flag: np.ndarray,
+    mom: np.ndarray,
+    par: np.ndarray,
+    mot: np.ndarray,
+    t: float,
+    h: float,
+    tl: float,
 ) -> None:
     """One RK4 grid step of trajectories lo..hi−1 (undamped, rows α, β, γ, δ, φ) from ``state`` into
     ``new``; ``tnew`` gets (sin φ, cos φ) and ``vel`` (v_E, v_N) at t + h, ``flag`` 1 where a stage
@@ -445,7 +540,9 @@ def _main4(
         sb, cb = sincos(y1)
         sg, cg = sincos(y2)
         sd, cd = sincos(y3)
-        k10, k11, k12, k13, k14 = _rates(sa, ca, sb, cb, sg, cg, sd, cd, sp, cp, ve1, vn1, ae1, an1, p, m0, m1, m2, m3)
+        k10, k11, k12, k13, k14 = _rates(
+            sa, ca, sb, cb, sg, cg, sd, cd, sp, cp, ve1, vn1, ae1, an1, p, m0, m1, m2, m3
+        )
         d0, d1, d2, d3 = h2 * k10, h2 * k11, h2 * k12, h2 * k13
         sa2, ca2, z0 = _rot(sa, ca, d0)
         sb2, cb2, z1 = _rot(sb, cb, d1)
@@ -453,7 +550,9 @@ def _main4(
         sd2, cd2, z3 = _rot(sd, cd, d3)
         big = max(max(z0, z1), max(z2, z3))
         sp2, cp2 = _shifted(sp, cp, h2 * k14)
-        k20, k21, k22, k23, k24 = _rates(sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve2, vn2, ae2, an2, p, m0, m1, m2, m3)
+        k20, k21, k22, k23, k24 = _rates(
+            sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve2, vn2, ae2, an2, p, m0, m1, m2, m3
+        )
         d0, d1, d2, d3 = h2 * k20, h2 * k21, h2 * k22, h2 * k23
         sa2, ca2, z0 = _rot(sa, ca, d0)
         sb2, cb2, z1 = _rot(sb, cb, d1)
@@ -461,7 +560,9 @@ def _main4(
         sd2, cd2, z3 = _rot(sd, cd, d3)
         big = max(big, max(max(z0, z1), max(z2, z3)))
         sp2, cp2 = _shifted(sp, cp, h2 * k24)
-        k30, k31, k32, k33, k34 = _rates(sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve2, vn2, ae2, an2, p, m0, m1, m2, m3)
+        k30, k31, k32, k33, k34 = _rates(
+            sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve2, vn2, ae2, an2, p, m0, m1, m2, m3
+        )
         d0, d1, d2, d3 = h * k30, h * k31, h * k32, h * k33
         sa2, ca2, z0 = _rot(sa, ca, d0)
         sb2, cb2, z1 = _rot(sb, cb, d1)
@@ -469,7 +570,9 @@ def _main4(
         sd2, cd2, z3 = _rot(sd, cd, d3)
         big = max(big, max(max(z0, z1), max(z2, z3)))
         sp2, cp2 = _shifted(sp, cp, h * k34)
-        k40, k41, k42, k43, k44 = _rates(sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve4, vn4, ae4, an4, p, m0, m1, m2, m3)
+        k40, k41, k42, k43, k44 = _rates(
+            sa2, ca2, sb2, cb2, sg2, cg2, sd2, cd2, sp2, cp2, ve4, vn4, ae4, an4, p, m0, m1, m2, m3
+        )
         new[0, i] = y0 + h6 * (k10 + 2 * k20 + 2 * k30 + k40)
         new[1, i] = y1 + h6 * (k11 + 2 * k21 + 2 * k31 + k41)
         new[2, i] = y2 + h6 * (k12 + 2 * k22 + 2 * k32 + k42)
@@ -486,11 +589,22 @@ def _main4(
 
 @njit(parallel=True, fastmath=_FLAGS, cache=CACHE)
 def _main6(
-    lo: int, hi: int, state: np.ndarray, new: np.ndarray, trig: np.ndarray, tnew: np.ndarray,
-    vel: np.ndarray, flag: np.ndarray, mom: np.ndarray, par: np.ndarray, mot: np.ndarray,
-    t: float, h: float, tl: float,
+    lo: int,
+    hi: int,
+    state: np.ndarray,
+    new: np.ndarray,
+    trig: np.ndarray,
+    tnew: np.ndarray,
+    vel: np.ndarray,
+    flag: np.ndarray,
+    mom: np.ndarray,
+    par: np.ndarray,
+    mot: np.ndarray,
+    t: float,
+    h: float,
+    tl: float,
 ) -> None:
-    """:func:`_main4` for the damped model: rows α, β, γ, δ, b_ns, b_ew, φ and :func:`_rates6`."""  # fmt: skip
+    """:func:`_main4` for the damped model: rows α, β, γ, δ, b_ns, b_ew, φ and :func:`_rates6`."""
     h2 = 0.5 * h
     h6 = h / 6.0
     ulo = np.uint64(lo)  # an unsigned index: no wraparound code, so LLVM can vectorise
@@ -562,8 +676,18 @@ def _main6(
 
 @njit(parallel=True, fastmath=_FLAGS, cache=CACHE)
 def _finish(
-    lo: int, hi: int, state: np.ndarray, new: np.ndarray, trig: np.ndarray, tnew: np.ndarray,
-    vel: np.ndarray, x1s: np.ndarray, par: np.ndarray, k: int, threshold: float, metrics: np.ndarray,
+    lo: int,
+    hi: int,
+    state: np.ndarray,
+    new: np.ndarray,
+    trig: np.ndarray,
+    tnew: np.ndarray,
+    vel: np.ndarray,
+    x1s: np.ndarray,
+    par: np.ndarray,
+    k: int,
+    threshold: float,
+    metrics: np.ndarray,
     fail_step: np.ndarray,
 ) -> None:
     """Copy ``new`` into ``state`` (angles and φ, the last row) and update the metrics at t_{k+1}
@@ -613,10 +737,18 @@ def _load(state: np.ndarray, i: int) -> tuple[float, float, float, float, float,
 
 @njit(inline="always", cache=CACHE)
 def _store(
-    new: np.ndarray, tnew: np.ndarray, i: int,
-    y0: float, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float,
+    new: np.ndarray,
+    tnew: np.ndarray,
+    i: int,
+    y0: float,
+    y1: float,
+    y2: float,
+    y3: float,
+    y4: float,
+    y5: float,
+    y6: float,
 ) -> None:
-    """Write (α, β, γ, δ, b_ns, b_ew, φ) into column i of ``new`` and (sin φ, cos φ) into ``tnew``."""  # fmt: skip
+    """Write (α, β, γ, δ, b_ns, b_ew, φ) into column i of ``new`` and (sin φ, cos φ) into ``tnew``."""
     last = new.shape[0] - 1
     new[0, i] = y0
     new[1, i] = y1
@@ -633,22 +765,51 @@ def _store(
 
 @njit(fastmath=_FLAGS, cache=CACHE)
 def advance(
-    state: np.ndarray, new: np.ndarray, trig: np.ndarray, tnew: np.ndarray, vel: np.ndarray,
-    x1s: np.ndarray, flag: np.ndarray, mom: np.ndarray, par: np.ndarray, mot: np.ndarray, pieces: np.ndarray,
-    sigma: np.ndarray, normals: np.ndarray, t_grid: np.ndarray, t_left: np.ndarray, k_first: int,
-    n_steps: int, block: int, sw_step: np.ndarray, sw_traj: np.ndarray, sw_piece: np.ndarray,
-    sw_ptr: np.ndarray, ev_step: np.ndarray, ev_traj: np.ndarray, ev_t0: np.ndarray, ev_t1: np.ndarray,
-    ev_t1_left: np.ndarray, ev_piece: np.ndarray, ev_ptr: np.ndarray, threshold: float,
-    metrics: np.ndarray, fail_step: np.ndarray, record_every: int, record: np.ndarray,
-    read_every: int, readings: np.ndarray,
+    state: np.ndarray,
+    new: np.ndarray,
+    trig: np.ndarray,
+    tnew: np.ndarray,
+    vel: np.ndarray,
+    x1s: np.ndarray,
+    flag: np.ndarray,
+    mom: np.ndarray,
+    par: np.ndarray,
+    mot: np.ndarray,
+    pieces: np.ndarray,
+    sigma: np.ndarray,
+    normals: np.ndarray,
+    t_grid: np.ndarray,
+    t_left: np.ndarray,
+    k_first: int,
+    n_steps: int,
+    block: int,
+    sw_step: np.ndarray,
+    sw_traj: np.ndarray,
+    sw_piece: np.ndarray,
+    sw_ptr: np.ndarray,
+    ev_step: np.ndarray,
+    ev_traj: np.ndarray,
+    ev_t0: np.ndarray,
+    ev_t1: np.ndarray,
+    ev_t1_left: np.ndarray,
+    ev_piece: np.ndarray,
+    ev_ptr: np.ndarray,
+    threshold: float,
+    metrics: np.ndarray,
+    fail_step: np.ndarray,
+    record_every: int,
+    record: np.ndarray,
+    read_every: int,
+    readings: np.ndarray,
 ) -> None:
     """Advance every trajectory over the grid steps k_first .. k_first + n_steps − 1.
 
     The trajectories are taken in blocks of ``block`` (their arrays stay in cache), each over all the
     steps; the loops over a block are ``prange`` loops (numba then marks the arrays as not aliased, which
-    lets LLVM vectorise them; one thread suffices). ``state`` (5, N) undamped or (7, N) damped (α, β, γ, δ[, b_ns, b_ew], φ), ``trig`` (2, N)
-    sin φ, cos φ of it; ``new``, ``tnew``, ``vel``, ``flag``, ``mom`` are scratch. ``par`` (N_PAR, N)
-    constants; ``mot`` (N_MOT, N) each trajectory's present piece of motion, taken from the columns of
+    lets LLVM vectorise them; one thread suffices). ``state`` (5, N) undamped or (7, N) damped (α, β,
+    γ, δ[, b_ns, b_ew], φ), ``trig`` (2, N) sin φ, cos φ of it; ``new``, ``tnew``, ``vel``, ``x1s``,
+    ``flag``, ``mom`` are scratch. ``par`` (N_PAR, N) constants; ``mot`` (N_MOT, N) each
+    trajectory's present piece of motion, taken from the columns of
     ``pieces`` by the switches (``sw_*``: at step k trajectory i takes piece q; sorted by block, step,
     trajectory; ``sw_ptr[0, b]`` the next and ``sw_ptr[1, b]`` the end of block b's entries, updated).
     ``t_grid[k]`` is t_k, ``t_left[k]`` the left limit of t_{k+1}; ``sigma[j, i]`` is sqrt(S_M,j / Δt)
@@ -742,8 +903,11 @@ def advance(
         ev_ptr[0, b] = ev
 
 
-def run_serial_py(y, par, pieces, q, t_grid, t_left, sw_step, sw_piece, ev_step, ev_t0, ev_t1, ev_t1_left,
-            ev_piece, rec_step, record):  # fmt: skip
+def run_serial_py(
+    y: np.ndarray, par: np.ndarray, pieces: np.ndarray, q: int, t_grid: np.ndarray, t_left: np.ndarray,
+    sw_step: np.ndarray, sw_piece: np.ndarray, ev_step: np.ndarray, ev_t0: np.ndarray, ev_t1: np.ndarray,
+    ev_t1_left: np.ndarray, ev_piece: np.ndarray, rec_step: np.ndarray, record: np.ndarray,
+) -> None:  # fmt: skip
     """One undamped trajectory from ``y`` (α, β, γ, δ, φ) over the grid ``t_grid`` (``t_left[k]`` the
     left limit of t_{k+1}) on piece column ``q`` of ``pieces``, switching piece before the steps
     ``sw_step`` and split into the substeps ``ev_*`` at breakpoints (as :func:`._batch_kernel.advance`);

@@ -358,9 +358,7 @@ def _formula(scenario: Scenario, a: float) -> tuple[float, float, float, float, 
     raise ParameterError(f"scenario {type(scenario).__name__} has no batch form")
 
 
-def _pieces(
-    scenarios: Sequence[Scenario], valves: Sequence[Any], duration: float, step: float
-) -> _Pieces:
+def _pieces(scenarios: Sequence[Scenario], valves: Sequence[Any], duration: float, step: float) -> _Pieces:
     """The pieces of every trajectory's motion and valve (:func:`.damping.valve_schedule` of its valve,
     None for an undamped compass) over [0, duration], computed once per distinct (scenario, valve)."""
     from .damping import valve_open_at, valve_schedule
@@ -383,14 +381,14 @@ def _pieces(
                     edges.update(e for iv in schedule for e in iv if 0.0 < e < duration)
                 breaks = sorted(t for t in edges if 0.0 < t < duration)
                 starts = [0.0, *breaks]
-                index = []
+                cols_of: list[int] = []
                 for a in starts:
-                    index.append(len(columns))
+                    cols_of.append(len(columns))
                     s0, sr, ts, c0, cr, tc = _formula(scenario, a)
                     open_ = 1.0 if valve is None or valve_open_at(schedule, a) else 0.0
                     columns.append((s0, sr, ts, c0, cr, tc, open_))
                 g = by_value[key] = len(groups)
-                groups.append((starts, index, breaks))
+                groups.append((starts, cols_of, breaks))
             by_id[(id(scenario), id(valve))] = g
         group[i] = g
     cols = np.array(columns, dtype=float).T  # rows s, s', t_s, c, c', t_c, valve
@@ -729,8 +727,8 @@ def _events(pieces: _Pieces, t_grid: np.ndarray, block: int) -> _Events:
                 g_rows.append((k, a, b, int(idx[np.count_nonzero(starts <= a) - 1])))
         mem = members[g]
         for k, a, b, q in g_rows:
-            rows.append(np.column_stack([np.full(len(mem), k), mem, np.full(len(mem), a), np.full(len(mem), b),
-                                         np.full(len(mem), q)]))  # fmt: skip
+            full = [np.full(len(mem), v) for v in (k, a, b, q)]
+            rows.append(np.column_stack([full[0], mem, full[1], full[2], full[3]]))
         for k, q in g_switch.items():
             switches.append(np.column_stack([np.full(len(mem), k), mem, np.full(len(mem), q)]))
     ev = np.concatenate(rows) if rows else np.empty((0, 5))
@@ -801,8 +799,8 @@ class _Run:
             sigma = np.zeros((4, n))
         ev = self.events
         kernel.advance(
-            state, w["new"], w["trig"], w["tnew"], w["vel"], w["x1s"], w["flag"], w["mom"], w["par"], w["mot"],
-            self.pieces.table, sigma, normals, self.t_grid, self.t_left, k0, count, self.block,
+            state, w["new"], w["trig"], w["tnew"], w["vel"], w["x1s"], w["flag"], w["mom"], w["par"],
+            w["mot"], self.pieces.table, sigma, normals, self.t_grid, self.t_left, k0, count, self.block,
             ev.sw_step, ev.sw_traj, ev.sw_piece, ev.sw_ptr, ev.step, ev.traj, ev.t0, ev.t1, ev.t1_left,
             ev.piece, ev.ptr, self.threshold, self.metrics, self.fail_step, self.record_every, self.record,
             self.read_every, self.readings,
@@ -856,7 +854,12 @@ class _Run:
 
 
 def _rates_numpy(
-    y: np.ndarray, t: float, c: dict[str, Any], moments: tuple, valve: np.ndarray, idx: Any = slice(None),
+    y: np.ndarray,
+    t: float,
+    c: dict[str, Any],
+    moments: tuple,
+    valve: np.ndarray,
+    idx: Any = slice(None),
     piece: int | None = None,
 ) -> np.ndarray:
     """The rates of trajectories ``idx`` at time t (arrays; the formulas of :mod:`.dynamics` and
@@ -883,7 +886,9 @@ def _rates_numpy(
     app = sub["apparent"].astype(bool)
 
     def damped(apparent: bool) -> tuple[np.ndarray, ...]:
-        dc = DampingConstants(sub["p_ns"], sub["p_ew"], sub["p_tilt"], sub["inv_tau"], sub["gravity"], apparent)  # type: ignore[arg-type]
+        dc = DampingConstants(
+            sub["p_ns"], sub["p_ew"], sub["p_tilt"], sub["inv_tau"], sub["gravity"], apparent
+        )
         return damped_rates_from_frame(
             y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, valve, moments,  # type: ignore[arg-type]
             np.sin, np.cos, np.arcsin, np.sqrt,
@@ -909,8 +914,15 @@ class _ArrayConstants:
 
 
 def _rk4_numpy(
-    y: np.ndarray, t: float, h: float, t_left: float, c: dict, moments: tuple, valve: np.ndarray,
-    idx: Any = slice(None), piece: int | None = None,
+    y: np.ndarray,
+    t: float,
+    h: float,
+    t_left: float,
+    c: dict,
+    moments: tuple,
+    valve: np.ndarray,
+    idx: Any = slice(None),
+    piece: int | None = None,
 ) -> np.ndarray:
     k1 = _rates_numpy(y, t, c, moments, valve, idx, piece)
     k2 = _rates_numpy(y + 0.5 * h * k1, t + 0.5 * h, c, moments, valve, idx, piece)
