@@ -5,7 +5,7 @@ Every figure is a median over ``--repeats``; ratios are against the baselines me
 The scalar limit is estimated two ways: for the Python scalar path, 4 evaluations of the right-hand
 side per RK4 step (the step cannot be faster than its four rates_from_frame calls); for compiled
 code, the 512-bit arithmetic instructions of one trajectory-step (counted in the kernel's assembly)
-against the rate this core retires them in the kernel's own sincos loop (:func:`compiled_limit`).
+against the peak rate this core retires them (independent FMA chains, :func:`compiled_limit`).
 The damped batch (oil vessel, auto valve, a fifth of it on legs) is timed too. The load average is
 recorded (the machine is shared). Writes bench/results_batch.json.
 
@@ -175,35 +175,41 @@ def _vector_ops(dispatcher) -> int:
     return sum(1 for line in asm.splitlines() if ARITHMETIC.match(line))
 
 
+def _peak_loop():  # type: ignore[no-untyped-def]
+    """A vectorisable loop of 8 independent FMA chains, 8 deep, per element: the core's peak rate of
+    512-bit arithmetic instructions (no loads, no spills, enough independent work to hide latency)."""
+    from numba import njit, prange
+
+    chains = "\n".join(f"            a{j} = x[i] + {j}.0" for j in range(8))
+    steps = "\n".join(f"            a{j} = a{j} * 0.999 + 0.001" for _ in range(8) for j in range(8))
+    total = " + ".join(f"a{j}" for j in range(8))
+    source = (
+        "def peak(x, out, reps):\n    for _ in range(reps):\n        for i in prange(x.shape[0]):\n"
+        f"{chains}\n{steps}\n            out[i] = {total}\n    return out\n"
+    )
+    scope = {"prange": prange}
+    exec(source, scope)  # noqa: S102 - generated straight-line code
+    return njit(parallel=True, fastmath={"contract"})(scope["peak"])
+
+
 def compiled_limit(n: int) -> dict:
     """A bound from this core's throughput: the 512-bit arithmetic instructions per trajectory-step of
     the kernel's loops (``_main4`` + ``_finish``, counted in their assembly, over 8 lanes) against the
-    instructions per second the core retires in a vectorised loop of the kernel's own sincos (pure
-    arithmetic, no spills, no loads to speak of). Loads, stores and spills are left out of both, so
-    this is the arithmetic limit of this formulation on this core."""
-    from numba import njit, prange
-
+    peak rate the core retires such instructions (:func:`_peak_loop`). Loads, stores and register
+    spills are left out, so this is the arithmetic limit of this formulation on this core."""
     from gyrocompass_sim.core import _batch_kernel as kernel
 
-    @njit(parallel=True, fastmath={"contract"})
-    def loop(x, out, reps):
-        for _ in range(reps):
-            for i in prange(x.shape[0]):
-                s, c = kernel.sincos(x[i])
-                out[i] = s + c
-        return out
-
+    loop = _peak_loop()
     x = np.linspace(-3.0, 3.0, n)
     out = np.empty(n)
     loop(x, out, 1)
     reps = 200
-    seconds = median_time(lambda: loop(x, out, reps), 3)
-    per_sincos = _vector_ops(loop)  # the loop body: one sincos and an add, per 8 lanes
-    ops_per_s = per_sincos * (n / 8) * reps / seconds
+    seconds = median_time(lambda: loop(x, out, reps), 5)
+    ops_per_s = _vector_ops(loop) * (n / 8) * reps / seconds
     per_step = _vector_ops(kernel._main4) + _vector_ops(kernel._finish)
     return {
         "vector_ops_per_8_trajectory_steps": per_step,
-        "vector_ops_per_s_in_sincos_loop": ops_per_s,
+        "peak_vector_ops_per_s": ops_per_s,
         "compiled_limit_trajectory_steps_per_s": 8 * ops_per_s / per_step,
     }
 
