@@ -1,18 +1,22 @@
-"""Batch integrator: N independent trajectories of (1.25) in one call, each with its own compass,
-latitude, manoeuvre, start, random-torque intensity and seed (PHYSICS.md §3–§6, §8.5).
+"""Batch integrator: N independent trajectories of (1.25) in one call, each with its own compass (damped
+or not, DAMPING.md), latitude, manoeuvre (any number of legs), valve, start, random-torque intensity
+and seed (PHYSICS.md §3–§6, §8.5).
 
 The integration is the fixed-step RK4 of :func:`.integrate.simulate` (``method='rk4'``, latitude
 integrated with φ' = v_N/R, stage times t, t + h/2, t + h/2 and the left limit of t + h, steps split at
-the manoeuvre's breakpoints), so a trajectory of the batch equals the scalar run with
+the manoeuvre's and the valve's breakpoints), so a trajectory of the batch equals the scalar run with
 ``output_interval = max_step = step`` to rounding (the tests hold it to 1e-12 rad). Random torque
 draws ``standard_normal(4)`` per grid step from ``numpy.random.default_rng(seed)`` of each trajectory,
 as ``simulate`` does; a step split at a breakpoint holds one draw over the whole grid step (``simulate``
 draws one per substep, so the two differ only when noise and an off-grid breakpoint meet).
 
-Two engines compute the same numbers: ``numba`` (a compiled loop over the trajectories that LLVM
-vectorises; see :mod:`._batch_kernel`) and ``numpy`` (array operations over the batch, the fallback
-when numba is not installed). Instead of time series, the run keeps per-trajectory metrics updated
-at every grid time t_k = k·step, and optionally the state every ``record_interval``.
+The motion of each trajectory is cut into pieces at its breakpoints; on a piece speed and course are
+linear in t (:func:`_formula`, the arithmetic of the scenario's own ``velocity``). Two engines compute
+the same numbers: ``numba`` (compiled loops over the trajectories that LLVM vectorises, see
+:mod:`._batch_kernel`; they run on numba's threads, ``numba.set_num_threads``: one for the benchmark)
+and ``numpy`` (array operations over the batch, the fallback when numba is not installed). Instead of
+time series, the run keeps per-trajectory metrics updated at every grid time t_k = k·step, optionally
+the state every ``record_interval`` and the ISO settling time.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from .damping import Valve
 from .dynamics import frame_and_acceleration, rates_from_frame
 from .integrate import check_torque_psd
 from .motion import Circulation, LegSequence, MotionInput, Scenario, SteadyCourse, Velocity
@@ -471,7 +476,7 @@ def integrate_batch(
     threshold: float = math.radians(1.0 / 60.0),
     record_interval: float | None = None,
     initial_state: np.ndarray | None = None,
-    valve: Any = None,
+    valve: Valve | Sequence[Valve] | None = None,
     settle: bool = False,
     engine: str = "auto",
     block: int = 2048,
@@ -491,8 +496,6 @@ def integrate_batch(
     reaches the latitude limit is marked failed with its reason; the others complete. ``duration`` must
     be a whole number of steps. ``block``: trajectories per cache block of the compiled engine.
     """
-    from .damping import Valve
-
     if engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r} is not one of {', '.join(ENGINES)}")
     if engine == "auto":
