@@ -361,3 +361,36 @@ def test_simulate_with_the_ahead_of_time_module_does_not_import_numba(aot_dir, t
     np.testing.assert_array_equal(rows["t_s"], ref.t)
     np.testing.assert_allclose(rows["x1_rad"], ref.x[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(rows["alpha_rad"], ref.alpha, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_steps_with_large_stage_increments_equal_the_scalar_path(engine):
+    """Strong random torque on M_z over 10-s steps: δ moves more than the kernel's MAX_ROT within a
+    step, so those steps are redone with every sine afresh; beside them, torque-free trajectories take
+    the fast path. Undamped and damped."""
+    from gyrocompass_sim.core._batch_kernel import MAX_ROT
+
+    undamped = roitenberg1964(math.radians(60))
+    params = [undamped, undamped.with_damping(Damping()), undamped]
+    psd = [(0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0)]
+    scenario = Circulation(10.0, 0.0, math.radians(1.0))
+    lat, duration, step = math.radians(60), 40.0, 10.0
+    result = integrate_batch(
+        params,
+        lat,
+        scenario,
+        duration,
+        step,
+        torque_psd=psd,
+        seed=[3, 4, 5],
+        record_interval=step,
+        engine=engine,
+    )
+    assert not result.failed.any()
+    recorded = result.record_x()
+    for i, p in enumerate(params):
+        ref = simulate(p, scenario, lat, duration, step, max_step=step, torque_psd=psd[i], seed=3 + i)
+        if i < 2:
+            assert np.max(np.abs(np.diff(ref.delta))) > 2 * MAX_ROT  # the fallback is taken
+        np.testing.assert_allclose(recorded[:, :, i].T, ref.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(result.state[-1, i], ref.latitude[-1], rtol=0, atol=1e-14)
