@@ -13,6 +13,8 @@ $(STAMP): requirements-ros.txt requirements-dev.txt setup.py
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements-ros.txt -r requirements-dev.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	# simulate's ahead-of-time RK4 (numba.pycc, ~20 s, needs a C compiler); without it simulate uses the JIT
+	$(PY) -m gyrocompass_sim.core._aot_build || echo "note: ahead-of-time build failed; simulate falls back to the JIT kernel"
 	touch $(STAMP)
 
 demo: $(STAMP)
