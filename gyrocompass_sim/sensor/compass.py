@@ -880,8 +880,9 @@ class CompassSensor:
 
     def _advance_shadow(self, state_time: int) -> None:
         """Integrate the shadow over the steps whose inputs are in now; once it has caught up, it replaces
-        the tentative state. A step is redone on the inputs if they did not support it when it was taken
-        (and were fresh); it waits while the samples for it may still come (none yet past its windows)."""
+        the tentative state. Every step is redone from the velocity the shadow has reached; one the inputs
+        did not support when it was taken (and were fresh) waits while the samples for it may still come
+        (none yet past its windows)."""
         shadow = self._shadow
         assert shadow is not None
         if state_time - shadow.t > int(CATCH_UP_S * NS):
@@ -898,13 +899,13 @@ class CompassSensor:
         newest_clock = None if newest is None else newest + self._offset(self._vel_base)
         while shadow.steps:
             step = shadow.steps[0]
-            pieces = step.pieces
-            if step.problem and step.fresh:
-                pieces, problem = self._step_motion(shadow.t, step.end, True, shadow.v_end)
-                if problem:
-                    if newest_clock is None or newest_clock < step.end + half:
-                        return  # its samples may still come
-                    shadow.without_inputs += 1  # a gap: the best estimate there is
+            # Every step is redone, not only those whose inputs were missing: a chord starts from the
+            # velocity the integration has reached (see _step_motion), which the redone steps have changed.
+            pieces, problem = self._step_motion(shadow.t, step.end, step.fresh, shadow.v_end)
+            if step.problem and step.fresh and problem:
+                if newest_clock is None or newest_clock < step.end + half:
+                    return  # its samples may still come
+                shadow.without_inputs += 1  # a gap: the best estimate there is
             shadow.integrated_s += self._run(shadow.stepper, pieces)
             shadow.t = step.end
             shadow.v_end = _piece_end(pieces[-1]) if pieces else shadow.v_end
