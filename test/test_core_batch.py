@@ -368,7 +368,7 @@ def test_steps_with_large_stage_increments_equal_the_scalar_path(engine):
     """Strong random torque on M_z over 10-s steps: δ moves more than the kernel's MAX_ROT within a
     step, so those steps are redone with every sine afresh; beside them, torque-free trajectories take
     the fast path. Undamped and damped."""
-    from gyrocompass_sim.core._batch_kernel import MAX_ROT
+    from gyrocompass_sim.core.batch import MAX_ROT
 
     undamped = roitenberg1964(math.radians(60))
     params = [undamped, undamped.with_damping(Damping()), undamped]

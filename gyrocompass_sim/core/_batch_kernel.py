@@ -28,6 +28,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .batch import MAX_ROT  # defined without numba: the tests of the numpy engine use it
+
 CACHE = not bool(os.environ.get("GYROCOMPASS_NO_JIT_CACHE"))
 Index = int | np.unsignedinteger[Any]
 """A trajectory index: the loops use unsigned ones (no wraparound code, so LLVM vectorises them)."""
@@ -77,9 +79,7 @@ VECTOR_512 = _prefer_512_bit_vectors()
 N_PAR = 17
 MAX_DPHI = 0.01
 """Largest latitude change over a step, |v_N|·step/R [rad], for which :func:`_shifted` is exact."""
-MAX_ROT = 0.125
-"""Largest stage increment of an angle [rad] that :func:`_rot` turns exactly; beyond it the step is
-redone by :func:`_rk4_exact`."""
+
 # mot rows: a piece of motion, speed s + s'·(t − t_s), course c + c'·(t − t_c), the sines and cosines of
 # c'·h/2 and c'·h (h the grid step), and the valve (1 open, 0 closed)
 MOT_S, MOT_SR, MOT_TS, MOT_C, MOT_CR, MOT_TC, MOT_SH, MOT_CH, MOT_SF, MOT_CF, MOT_VALVE = range(11)

@@ -34,6 +34,10 @@ from .integrate import check_torque_psd
 from .motion import Circulation, LegSequence, MotionInput, Scenario, SteadyCourse, Velocity
 from .params import CompassParameters, ParameterError, check_range
 
+MAX_ROT = 0.125
+"""Largest stage increment of an angle [rad] that the compiled kernel's ``_rot`` turns exactly; beyond it
+the step is redone by ``_rk4_exact`` (:mod:`._batch_kernel`)."""
+
 ENGINES = ("auto", "numba", "numpy")
 N_STATE = 5
 """Rows of an undamped batch state: the angles α, β, γ, δ (rows 0..3) and the latitude φ (the last row).
