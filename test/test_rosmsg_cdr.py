@@ -200,7 +200,8 @@ def test_truncated_messages_raise_cdr_error():
         cdr.decode_navsatfix(fix[:30])
 
 
-texts = st.text(st.characters(blacklist_characters="\x00"), max_size=30)  # ROS strings end at a NUL
+# ROS strings end at a NUL; lone surrogates have no UTF-8 form (test_unencodable_text_is_replaced)
+texts = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=30)
 
 
 @settings(max_examples=100, deadline=None)
@@ -244,3 +245,18 @@ def test_diagnostics_bytes_are_the_diagnostics_message():
     expected = diagnostics_message(status)
     add_key_values(expected, extra)
     assert deserialize_message(diagnostics_bytes(status, extra), DiagnosticArray) == expected
+
+
+def test_unencodable_text_is_replaced_not_raised():
+    """A lone surrogate (e.g. a bag path decoded with surrogateescape) in a diagnostics value or a frame id:
+    the message still encodes, with '?' in its place, and decodes with rclpy."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    data = cdr.encode_diagnostic_array(
+        NS, "x\ud800", [(1, "n", "m\x00!", "h", [("bag_path", "/tmp/\udcff.bag")])]
+    )
+    msg = deserialize_message(data, DiagnosticArray)
+    assert msg.header.frame_id == "x?"
+    assert (msg.status[0].message, msg.status[0].values[0].value) == ("m!", "/tmp/?.bag")
+    imu = deserialize_message(imu_bytes(NS, "g\udcff", 1.0, 0.0, 1e-4), Imu)
+    assert imu.header.frame_id == "g?"

@@ -284,17 +284,13 @@ class GyrocompassNode(Node):
         for name, kind in endpoints:
             self._bag.add_topic(name, msgtype(kind))
 
-    def _record(self, topic: str, stamp_ns: int, msg: Any) -> None:
-        """Write one message (serialised bytes, or a message object) to the bag; a failing bag is closed
-        and reported, never a crash."""
+    def _record(self, topic: str, stamp_ns: int, data: bytes) -> None:
+        """Write one serialised message to the bag; a failing bag is closed and reported, never a crash."""
         if self._bag is None:
             return
 
         try:
-            if isinstance(msg, bytes):
-                self._bag.write(topic, stamp_ns, msg)
-            else:
-                self._bag.write_message(topic, stamp_ns, msg)
+            self._bag.write(topic, stamp_ns, data)
         except Exception as error:  # noqa: BLE001 - a failing bag never stops the sensor
             self._bag_error = str(error)
             self.get_logger().error(f"bag recording stopped: {error}")
@@ -331,13 +327,14 @@ class GyrocompassNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _on_input(self, source: str, msg: Any) -> int:
-        """Count and record an input as received; returns the receive time [ns, node clock]."""
+    def _on_input(self, source: str, data: bytes) -> int:
+        """Count and record an input (its CDR bytes) as received; returns the receive time [ns, node
+        clock]."""
         now = self._now_ns()
         self._received[source] += 1
         if self._bag is not None:
             sub = self._subscriptions_in[0 if source == INPUT_FIX else 1]
-            self._record(sub.topic_name, now, msg)
+            self._record(sub.topic_name, now, data)
         return now
 
     # The input subscriptions are raw: each callback gets the message's CDR bytes (rosmsg.cdr decodes them).

@@ -132,7 +132,7 @@ def decode_odometry(
 
 def _header_bytes(stamp_ns: int, frame_id: str) -> bytes:
     """The encapsulation header and a std_msgs/Header, padded to the 8-byte alignment of a double."""
-    name = frame_id.encode("utf-8") + b"\x00"
+    name = frame_id.encode("utf-8", errors="replace").replace(b"\x00", b"") + b"\x00"
     stamp_ns = max(0, int(stamp_ns))
     body = struct.pack("<iII", stamp_ns // NS, stamp_ns % NS, len(name)) + name
     return _HEADER_LE + body + b"\x00" * ((-len(body)) % 8)
@@ -166,9 +166,10 @@ def encode_vector3_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: 
 
 def _string(out: bytearray, text: str) -> None:
     """Append a CDR string (uint32 length with the NUL, aligned to 4 from the end of the header); a NUL
-    inside the text would end it for every C reader, so NULs are dropped."""
+    inside the text would end it for every C reader, so NULs are dropped; a lone surrogate (a file name
+    decoded with surrogateescape) has no UTF-8 form and becomes ``?``."""
     out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
-    data = text.encode("utf-8").replace(b"\x00", b"")
+    data = text.encode("utf-8", errors="replace").replace(b"\x00", b"")
     out.extend(_LENGTH["<"].pack(len(data) + 1))
     out.extend(data)
     out.append(0)

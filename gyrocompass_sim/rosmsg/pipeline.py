@@ -53,7 +53,6 @@ class CompassPipeline:
 
     def __init__(self, config: PipelineConfig | None = None, name: str = "gyrocompass_node") -> None:
         self.sensor = CompassSensor(config, name=name)
-        self.last_status_message: DiagnosticArray | None = None
 
     @property
     def config(self) -> PipelineConfig:
@@ -162,8 +161,7 @@ class CompassPipeline:
                 heading_messages(result.heading, self.config.frame_id, self.config.publish_true_heading)
             )
         if result.status is not None:
-            self.last_status_message = diagnostics_message(result.status)
-            out.append((TOPIC_DIAGNOSTICS, self.last_status_message))
+            out.append((TOPIC_DIAGNOSTICS, diagnostics_message(result.status)))
         return out
 
     def tick_payloads(self, now_ns: int) -> tuple[list[tuple[str, bytes]], SensorStatus | None]:
