@@ -7,7 +7,7 @@ gyrocompass_node:
     compass: "roitenberg1964"
     design_latitude_deg: 60.0
     rate_hz: 10.0
-    max_step_s: 2.5
+    max_step_s: 3.5
     torque_psd: [0.0, 0.0, 0.0, 0.0]
     seed: 0
     start: "steady"

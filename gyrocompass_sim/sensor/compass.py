@@ -22,11 +22,12 @@ Policy, in short (SI and radians throughout):
   not-ready estimate would leave a lasting error: ~5e-4 rad in x1 for 1 Hz inputs in a turn.)
   With inputs from t0 and the defaults, the first output is stamped t0 + 2 s and comes at t0 + 4.5 s.
   Before that only diagnostics are produced (state ``invalid``, "filling the ... window").
-- Each tick advances the state to the **state time** ``now − accel_window_s/2 − input_latency_s``
+- The state advances to the **state time** ``now − accel_window_s/2 − input_latency_s``
   (2.5 s by default: the centre of the velocity fit, see :mod:`~gyrocompass_sim.sensor.accel`, with an
   allowance for late inputs) with the motion held at the midpoint of the step: latitude from the
   fix that was newest at the tick, propagated by φ' = v_N/R, velocity and acceleration from the
-  same fit. The state there is authoritative.
+  same fit. The state there is authoritative. With present-time outputs it advances once a second
+  (:data:`STEP_PERIOD_S`), with state-time outputs at every tick.
 - **Outputs for the present** (``output_time: present``, the default): each tick at clock time t gives the
   reading for t, stamped t: the state predicted from the state time to t on the chord of the velocity
   change (:meth:`CompassSensor._predict`), the ship's heading from the newest sample carried forward
@@ -139,6 +140,11 @@ VELOCITY_NOISE_ALLOWANCE = 0.5
 ``max_acceleration_mps2`` allows (GNSS velocity noise, SOG quantisation)."""
 POSITION_NOISE_ALLOWANCE = 50.0
 """A fix may move this much [m] more than ``max_speed_mps`` allows (GNSS position noise)."""
+STEP_PERIOD_S = 1.0
+"""With ``output_time: present`` the state behind advances once its state time is this far [s] ahead of
+the state (one chord of at most :data:`MOTION_STEP_S`), not at every tick: the prediction to the present
+then spans the output delay plus up to this much. (With ``output_time: state`` the state advances at
+every tick, since it is the output.)"""
 PREDICT_PIECE_S = 5.0
 """Shortest piece of the prediction to the present [s] (raw samples closer than this are skipped): the
 output delay is 2.5 s, so one chord from the state time to the present (measured: the same error as
@@ -373,6 +379,12 @@ class CompassSensor:
     def _delay_ns(config: PipelineConfig) -> int:
         """State time lag behind the clock: half the fit window plus the latency allowance [ns]."""
         return int(round((config.accel_window_s / 2 + config.input_latency_s) * NS))
+
+    @property
+    def _step_period_ns(self) -> int:
+        """How far the state time must be ahead of the state before the state advances [ns]
+        (:data:`STEP_PERIOD_S` for present-time outputs, every tick for state-time ones)."""
+        return int(STEP_PERIOD_S * NS) if self.config.output_time == OUTPUT_PRESENT else 0
 
     @staticmethod
     def _keep_s(config: PipelineConfig) -> float:
@@ -742,7 +754,8 @@ class CompassSensor:
                     self._start(state_time)
             else:
                 assert self._t_state is not None
-                step_problem = self._integrate(state_time, fresh)
+                if state_time - self._t_state >= self._step_period_ns:
+                    step_problem = self._integrate(state_time, fresh)
                 if self._shadow is not None and not step_problem:
                     step_problem = (
                         f"{(self._t_state - self._shadow.t) / NS:.1f} s of it on extrapolated motion, "
@@ -964,8 +977,9 @@ class CompassSensor:
     def _output(self, t: int, now: int, fresh: bool, step_problem: str = "") -> HeadingOutput:
         """The compass reading for the tick at clock time ``now`` from the state at state time t.
 
-        ``output_time: present`` (default): for, and stamped, ``now``: the state predicted from t to now
-        (:meth:`_predict`), the ship's heading from the newest input carried forward by its rate.
+        ``output_time: present`` (default): for, and stamped, ``now``: the state predicted from its own
+        time (at most :data:`STEP_PERIOD_S` before t) to now (:meth:`_predict`), the ship's heading
+        from the newest input carried forward by its rate.
         ``state``: for, and stamped, t. Whether the inputs support it is judged at t (the authoritative
         state): ``step_problem`` says why the motion of the step to t was not supported ("" if it was).
         """
@@ -976,7 +990,11 @@ class CompassSensor:
         eq = equilibrium(motion, self.params)
         if self.config.output_time == OUTPUT_PRESENT and now > t:
             stamp = now
-            state, motion_out = self._predict(self._stepper.state, motion, t, now, fresh)
+            assert self._t_state is not None
+            start = motion  # the prediction starts from the state, up to STEP_PERIOD_S behind t
+            if fresh and self._v_end is not None and self._t_state < t:
+                start = MotionInput(motion.latitude, self._v_end[0], self._v_end[1])
+            state, motion_out = self._predict(self._stepper.state, start, self._t_state, now, fresh)
             alpha_star = velocity_deviation(motion_out, self.params)  # (3.3) at the present
         else:
             stamp, state, motion_out, alpha_star = t, self._stepper.state, motion, eq.alpha_star

@@ -71,7 +71,7 @@ SPECS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         "max_step_s",
-        2.5,
+        3.5,
         "largest substep of the integration (RK4, in pieces of at most 1 s) and of the present-time "
         "prediction (midpoint rule) [s]",
         0.001,
@@ -298,7 +298,7 @@ class PipelineConfig:
     compass: str = "roitenberg1964"
     design_latitude_deg: float = 60.0
     rate_hz: float = 10.0
-    max_step_s: float = 2.5
+    max_step_s: float = 3.5
     torque_psd: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     seed: int = 0
     start: str = "steady"
