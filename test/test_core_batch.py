@@ -304,16 +304,6 @@ def test_batch_settle_time_is_the_iso_rule_on_the_scalar_run():
         assert result.settle_time[i] == expected
 
 
-@pytest.fixture(scope="module")
-def aot_dir(tmp_path_factory):
-    pytest.importorskip("numba.pycc")
-    from gyrocompass_sim.core._aot_build import build
-
-    folder = tmp_path_factory.mktemp("aot")
-    build(folder)  # numba.pycc and the C compiler: ~20 s
-    return folder
-
-
 @pytest.mark.skipif(not numba_available(), reason="no numba to build with")
 @pytest.mark.parametrize("name", [*SCENARIOS, "legs"])
 def test_ahead_of_time_simulate_equals_simulate(aot_dir, monkeypatch, name):

@@ -6,9 +6,10 @@ simulate`` starts without importing numba (issue 10: a 24 h run in ≤ 0.5 s who
 writes the extension module ``_rk4_aot`` into DIR (default :func:`default_dir`, a per-user cache
 folder named after a hash of the kernel's source, so an edited kernel is never run from a stale
 build). :func:`.batch.simulate_compiled` uses it when it is there and falls back to the JIT kernel
-otherwise. The module is :func:`._batch_kernel.run_serial_py` compiled ahead of time (the JIT engine runs the
-same function as :func:`._batch_kernel.run_serial`); it needs numpy only. Building needs numba and a
-C compiler.
+otherwise. The module is :func:`._batch_kernel.run_serial_py` compiled ahead of time (the JIT engine runs
+the same function as :func:`._batch_kernel.run_serial`), with the sensor's prediction step
+(:func:`._present_kernel.present_step_py`, loaded by :mod:`.present`); it needs numpy only. Building
+needs numba and a C compiler.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ def source_tag() -> str:
     """A hash of the sources the module is built from (kernel, this file) and the Python version."""
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256(sys.version.encode())
-    for name in ("_batch_kernel.py", "_aot_build.py"):
+    for name in ("_batch_kernel.py", "_present_kernel.py", "present.py", "_aot_build.py"):
         digest.update((here / name).read_bytes())
     return digest.hexdigest()[:16]
 
@@ -51,6 +52,8 @@ def build(output_dir: str | Path | None = None) -> Path:
     from numba.pycc import CC
 
     from ._batch_kernel import run_serial_py
+    from ._present_kernel import SIGNATURE as PRESENT_SIGNATURE
+    from ._present_kernel import present_step_py
 
     out = Path(output_dir) if output_dir is not None else default_dir()
     out.mkdir(parents=True, exist_ok=True)
@@ -58,6 +61,7 @@ def build(output_dir: str | Path | None = None) -> Path:
     cc.output_dir = str(out)
     cc.verbose = False
     cc.export("run_one", SIGNATURE)(run_serial_py)
+    cc.export("present_step", PRESENT_SIGNATURE)(present_step_py)  # the sensor's prediction (.present)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # numba.pycc is deprecated (still shipped)
         cc.compile()

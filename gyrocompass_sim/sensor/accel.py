@@ -214,7 +214,7 @@ class AccelerationEstimator:
         cached = self._cache.get(stamp_ns)
         if cached is None:
             cached = self._estimate(stamp_ns)
-            if len(self._cache) > 16:
+            if len(self._cache) > 4:  # the fits are reused within a tick (and a status) only
                 self._cache.clear()
             self._cache[stamp_ns] = cached
         return cached
@@ -318,17 +318,28 @@ class _PrefixSums:
         self._origin: int | None = None
         self._entries: list[Moments] = []
 
-    def _terms(self, sample: tuple[int, float, float]) -> Moments:
+    def _push(self, sample: tuple[int, float, float]) -> None:
+        # _terms added to the last entry, unrolled (it runs for every sample)
         assert self._origin is not None
+        s0, s1, s2, s3, s4, e0, e1, e2, n0, n1, n2 = self._entries[-1]
         t, ve, vn = sample
         x = (t - self._origin) * self._k
         x2 = x * x
-        return 1.0, x, x2, x2 * x, x2 * x2, ve, x * ve, x2 * ve, vn, x * vn, x2 * vn
-
-    def _push(self, sample: tuple[int, float, float]) -> None:
-        last = self._entries[-1]
-        terms = self._terms(sample)
-        self._entries.append(tuple([a + b for a, b in zip(last, terms, strict=True)]))  # type: ignore[arg-type]
+        self._entries.append(
+            (
+                s0 + 1.0,
+                s1 + x,
+                s2 + x2,
+                s3 + x2 * x,
+                s4 + x2 * x2,
+                e0 + ve,
+                e1 + x * ve,
+                e2 + x2 * ve,
+                n0 + vn,
+                n1 + x * vn,
+                n2 + x2 * vn,
+            )
+        )
 
     def _rebase(self, samples: deque[tuple[int, float, float]]) -> None:
         """Restart the sums at the samples of the last REBASE_SCALES/2 scales before the newest."""

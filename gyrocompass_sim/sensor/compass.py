@@ -84,7 +84,7 @@ import copy
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -113,6 +113,7 @@ from ..core.damping import (
     resize_state,
 )
 from ..core.dynamics import ModelConstants, frame_of, rates, rates_from_frame
+from ..core.present import PresentKernel, present_kernel
 from ..core.settle import LiveSettling
 from .accel import AccelerationEstimator, VelocityEstimate
 from .config import OUTPUT_PRESENT, PHYSICS_FIELDS, PipelineConfig
@@ -166,17 +167,39 @@ LEVELS = {
 """The severity of each state (the contract maps it onto diagnostic_msgs levels)."""
 
 
-def _rates(
-    y: list[float],
+def _midpoint(
+    y: tuple[float, ...],
     frame: tuple[float, float, float, float, float, float],
+    h: float,
     constants: ModelConstants,
     dc: DampingConstants | None,
     valve: float,
 ) -> tuple[float, ...]:
-    """The rates of a 4-state (1.25) or a 6-state damped compass (D.1)–(D.4) for a frame."""
+    """One step of the midpoint rule of length h [s] for a frame (4 or 6 states, unrolled: it runs at
+    every tick)."""
+    half = 0.5 * h
     if dc is None:
-        return rates_from_frame(y[0], y[1], y[2], y[3], frame, constants)
-    return tuple(damped_rates_from_frame(y[0], y[1], y[2], y[3], y[4], y[5], frame, constants, dc, valve))
+        a, b, g, d = y
+        ka, kb, kg, kd = rates_from_frame(a, b, g, d, frame, constants)
+        ka, kb, kg, kd = rates_from_frame(
+            a + half * ka, b + half * kb, g + half * kg, d + half * kd, frame, constants
+        )
+        return a + h * ka, b + h * kb, g + h * kg, d + h * kd
+    a, b, g, d, bn, be = y
+    ka, kb, kg, kd, kn, ke = damped_rates_from_frame(a, b, g, d, bn, be, frame, constants, dc, valve)
+    ka, kb, kg, kd, kn, ke = damped_rates_from_frame(
+        a + half * ka,
+        b + half * kb,
+        g + half * kg,
+        d + half * kd,
+        bn + half * kn,
+        be + half * ke,
+        frame,
+        constants,
+        dc,
+        valve,
+    )
+    return a + h * ka, b + h * kb, g + h * kg, d + h * kd, bn + h * kn, be + h * ke
 
 
 def _piece_end(piece: tuple[float, MotionInput]) -> tuple[float, float]:
@@ -194,9 +217,10 @@ def _least(current: int | None, value: int) -> int:
     return value if current is None or abs(value) < abs(current) else current
 
 
-@dataclass(frozen=True)
-class HeadingOutput:
+class HeadingOutput(NamedTuple):
     """What the compass shows at ``stamp_ns`` (radians, headings clockwise from North in [0, 2π)).
+    (An immutable record; a NamedTuple rather than a frozen dataclass because one is built at every tick,
+    and the frozen dataclass's constructor cost 6 µs of it.)
 
     heading/rate_of_turn: the published heading and its rate [rad/s, positive to starboard];
     true_heading/true_rate: the ship's; variance: heading variance [rad²]; valid: inputs fresh;
@@ -292,8 +316,7 @@ class SensorStatus:
     output: HeadingOutput | None
 
 
-@dataclass(frozen=True)
-class SensorTick:
+class SensorTick(NamedTuple):
     """What one tick produced: a heading output (None before the start or without a new state time)
     and the status when diagnostics are due (once per :data:`DIAGNOSTICS_PERIOD_NS`)."""
 
@@ -335,6 +358,8 @@ class CompassSensor:
         self.config = config or PipelineConfig()
         self.params = self.config.compass_parameters()
         self.constants = ModelConstants.from_parameters(self.params)
+        self._kernel_for: CompassParameters | None = None
+        self._kernel_cache: PresentKernel | None = None
         self.estimator = self._new_estimator()
         self.delay_ns = self._delay_ns(self.config)
         self.latest: HeadingOutput | None = None
@@ -379,6 +404,13 @@ class CompassSensor:
     def _delay_ns(config: PipelineConfig) -> int:
         """State time lag behind the clock: half the fit window plus the latency allowance [ns]."""
         return int(round((config.accel_window_s / 2 + config.input_latency_s) * NS))
+
+    @property
+    def _kernel(self) -> PresentKernel | None:
+        """The compiled prediction step for the present parameters (None: not built, use Python)."""
+        if self._kernel_for is not self.params:
+            self._kernel_for, self._kernel_cache = self.params, present_kernel(self.params)
+        return self._kernel_cache
 
     @property
     def _step_period_ns(self) -> int:
@@ -994,13 +1026,15 @@ class CompassSensor:
             start = motion  # the prediction starts from the state, up to STEP_PERIOD_S behind t
             if fresh and self._v_end is not None and self._t_state < t:
                 start = MotionInput(motion.latitude, self._v_end[0], self._v_end[1])
-            state, motion_out = self._predict(self._stepper.state, start, self._t_state, now, fresh)
+            state, motion_out, alpha_rate = self._predict(
+                self._stepper.state, start, self._t_state, now, fresh
+            )
             alpha_star = velocity_deviation(motion_out, self.params)  # (3.3) at the present
         else:
             stamp, state, motion_out, alpha_star = t, self._stepper.state, motion, eq.alpha_star
+            alpha_rate = self._alpha_rate(state, motion_out)
         alpha, beta, gamma, delta = state[:4]
         psi, psi_rate = self._true_heading(stamp, motion_out, fresh)
-        alpha_rate = self._alpha_rate(state, motion_out)
         indicated = (psi + alpha) % TWO_PI
         indicated_rate = psi_rate + alpha_rate
         mode = self.config.correction
@@ -1125,16 +1159,18 @@ class CompassSensor:
 
     def _predict(
         self, state: tuple[float, ...], motion: MotionInput, t: int, now: int, fresh: bool
-    ) -> tuple[tuple[float, ...], MotionInput]:
-        """A throw-away prediction of the state from state time t to clock time ``now`` (RK4 without
-        random torque; the midpoint rule per piece), and the motion at ``now``.
+    ) -> tuple[tuple[float, ...], MotionInput, float]:
+        """A throw-away prediction of the state from state time t to clock time ``now`` (without random
+        torque; the midpoint rule per piece), the motion at ``now`` and α' there [rad/s].
 
         The velocity runs piecewise linearly through the state time's fitted velocity, the raw samples
         after it (at most one node per :data:`PREDICT_PIECE_S`) and the present velocity
         (:meth:`_present_motion`); each piece is integrated on its chord: the acceleration Δv/Δt and the
         velocity at its midpoint. The compass reacts to the velocity change over the span (its
         acceleration integrated), which the chords carry exactly, whatever the fit's lag at a turn's
-        start. Stale inputs: the held motion.
+        start. Stale inputs: the held motion. One chord in one step (the usual case) is computed by the
+        compiled kernel when it is built (:mod:`~gyrocompass_sim.core.present`; the same numbers to
+        rounding), else here.
         """
         present, newest_clock = self._present_motion(motion, now, fresh)
         nodes: list[tuple[int, float, float]] = [(t, motion.v_east, motion.v_north)]
@@ -1153,7 +1189,28 @@ class CompassSensor:
         assert self._stepper is not None
         dc = self._stepper.damping
         valve = 1.0 if self._stepper.valve_open else 0.0
-        y = list(state)
+        y = tuple(state)
+        if len(nodes) == 2 and newest_clock is not None and self._kernel is not None:
+            (t0, ve0, vn0), (t1, ve1, vn1) = nodes
+            dt = (t1 - t0) / NS
+            if 0.0 < dt <= self.config.max_step_s:
+                v_north = 0.5 * (vn0 + vn1)
+                chord = (
+                    present.latitude - v_north * (now - (t0 + t1) / 2) / NS / radius,
+                    0.5 * (ve0 + ve1),
+                    v_north,
+                    (ve1 - ve0) / dt,
+                    (vn1 - vn0) / dt,
+                )
+                p = present
+                y, rate = self._kernel.step(
+                    y,
+                    self._stepper.valve_open,
+                    dt,
+                    chord,
+                    (p.latitude, p.v_east, p.v_north, p.a_east, p.a_north),
+                )
+                return y, present, rate
         for (t0, ve0, vn0), (t1, ve1, vn1) in zip(nodes[:-1], nodes[1:], strict=True):
             dt = (t1 - t0) / NS
             if dt <= 0.0:
@@ -1167,12 +1224,9 @@ class CompassSensor:
             frame = frame_of(piece, c)
             substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
             h = dt / substeps
-            half = 0.5 * h
             for _ in range(substeps):  # the midpoint rule: the compass modes are slow (15-103 min)
-                k = _rates(y, frame, c, dc, valve)
-                k = _rates([v + half * r for v, r in zip(y, k, strict=True)], frame, c, dc, valve)
-                y = [v + h * r for v, r in zip(y, k, strict=True)]
-        return tuple(y), present
+                y = _midpoint(y, frame, h, c, dc, valve)
+        return y, present, self._alpha_rate(y, present)
 
     def _recent_rejection(self, now: int) -> bool:
         """The newest message of some input was rejected within the timeout."""
