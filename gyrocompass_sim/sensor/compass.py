@@ -224,7 +224,9 @@ class HeadingOutput(NamedTuple):
 
     heading/rate_of_turn: the published heading and its rate [rad/s, positive to starboard];
     true_heading/true_rate: the ship's; variance: heading variance [rad²]; valid: inputs fresh;
-    alpha, beta, gamma, delta: the gyrosphere state; alpha_star, delta_star: (3.3), (4.2);
+    alpha, beta, gamma, delta: the gyrosphere state; alpha_star, delta_star: (3.3) (for the stamp),
+    (4.2) (for the state time of the integrated state: with present-time outputs it follows the state's
+    steps, once a second);
     x1 = α − α*; total_deviation = published − true (wrapped); correction: the correction applied [rad];
     supported: the inputs support this output (see the module docstring; else variance is unknown);
     state_time_ns: the time of the integrated state behind it (= stamp_ns with ``output_time: state``;
@@ -398,6 +400,7 @@ class CompassSensor:
         self._stale_since: int | None = None  # clock time the inputs went stale [ns]
         self._restarts = 0
         self._v_end: tuple[float, float] | None = None  # the velocity the integration has reached [m/s]
+        self._delta_star: float | None = None  # δ* (4.2) at the state time of the last step [rad]
 
     # -- configuration -------------------------------------------------------------------------
     @staticmethod
@@ -764,6 +767,7 @@ class CompassSensor:
         )
         self._reset_settling()
         self._t_state = now
+        self._delta_star = None
         self._v_end = (motion.v_east, motion.v_north)
         self._start_ns = now
         self._integrated_s = 0.0
@@ -1019,10 +1023,12 @@ class CompassSensor:
         motion, est, problem = self._motion(t, fresh)
         if step_problem and not problem:
             problem = f"step integrated on unsupported motion: {step_problem}"
-        eq = equilibrium(motion, self.params)
         if self.config.output_time == OUTPUT_PRESENT and now > t:
             stamp = now
             assert self._t_state is not None
+            if self._t_state == t or self._delta_star is None:  # δ* of the state, as it advances
+                self._delta_star = equilibrium(motion, self.params).delta_star
+            delta_star = self._delta_star
             start = motion  # the prediction starts from the state, up to STEP_PERIOD_S behind t
             if fresh and self._v_end is not None and self._t_state < t:
                 start = MotionInput(motion.latitude, self._v_end[0], self._v_end[1])
@@ -1031,7 +1037,9 @@ class CompassSensor:
             )
             alpha_star = velocity_deviation(motion_out, self.params)  # (3.3) at the present
         else:
+            eq = equilibrium(motion, self.params)
             stamp, state, motion_out, alpha_star = t, self._stepper.state, motion, eq.alpha_star
+            delta_star = eq.delta_star
             alpha_rate = self._alpha_rate(state, motion_out)
         alpha, beta, gamma, delta = state[:4]
         psi, psi_rate = self._true_heading(stamp, motion_out, fresh)
@@ -1090,7 +1098,7 @@ class CompassSensor:
             gamma=gamma,
             delta=delta,
             alpha_star=alpha_star,
-            delta_star=eq.delta_star,
+            delta_star=delta_star,
             x1=x1,
             total_deviation=wrap_angle(heading - psi),
             correction=correction,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from ..core import CompassParameters, ParameterError, wrap_angle
 
@@ -28,16 +28,15 @@ class InputRejected(ValueError):
     """An input that must not be used; the message says which field and why."""
 
 
-@dataclass(frozen=True)
-class FixSample:
-    """Latitude φ [rad] at ``stamp_ns``."""
+class FixSample(NamedTuple):
+    """Latitude φ [rad] at ``stamp_ns``. (The samples are NamedTuples: immutable records that are
+    cheap to build, one per message.)"""
 
     stamp_ns: int
     latitude: float
 
 
-@dataclass(frozen=True)
-class VelSample:
+class VelSample(NamedTuple):
     """Velocity over ground (ENU) [m/s] at ``stamp_ns``; for odom also the ship's heading ψ [rad,
     clockwise from North] and its rate [rad/s, positive to starboard]."""
 
@@ -77,8 +76,10 @@ def fix_sample(
 
 def vel_sample(stamp_ns: int, receive_ns: int, v_east: float, v_north: float) -> VelSample:
     """A velocity over ground in ENU world axes [m/s]; rejects non-finite components."""
-    _finite("vel", **{"linear.x": float(v_east), "linear.y": float(v_north)})
-    return VelSample(stamp_or_receive(stamp_ns, receive_ns), float(v_east), float(v_north))
+    v_east, v_north = float(v_east), float(v_north)
+    if not (math.isfinite(v_east) and math.isfinite(v_north)):
+        _finite("vel", **{"linear.x": v_east, "linear.y": v_north})
+    return VelSample(stamp_or_receive(stamp_ns, receive_ns), v_east, v_north)
 
 
 def odom_sample(
