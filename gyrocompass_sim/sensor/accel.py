@@ -54,16 +54,15 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from ..core.params import ParameterError, check_range
 
 NS = 1_000_000_000
 
 
-@dataclass(frozen=True)
-class VelocityEstimate:
-    """Velocity and acceleration (ENU, SI) estimated at one stamp.
+class VelocityEstimate(NamedTuple):
+    """Velocity and acceleration (ENU, SI) estimated at one stamp (an immutable record, built per fit).
 
     Attributes:
         stamp_ns: where it applies [ns]. v_east, v_north [m/s]; a_east, a_north [m/s²].
