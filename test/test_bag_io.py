@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import array
 import os
+import random
 import subprocess
 import sys
 import textwrap
@@ -428,3 +429,40 @@ def test_lean_append_writes_what_rosbags_writer_writes(tmp_path, compression):
     assert rows == [(topic, stamp, stamp, data) for topic, stamp, data in messages]
     mine, theirs = bag_info(ours), bag_info(reference)  # metadata.yaml
     assert (mine.start_ns, mine.end_ns, mine.message_count) == (theirs.start_ns, theirs.end_ns, 6000)
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
+@pytest.mark.parametrize("split", [False, True])
+def test_lean_chunks_are_the_bytes_rosbags_closes(tmp_path, monkeypatch, compression, split):
+    """BagWriter closes chunks itself (bagio._close_chunk); with rosbags' own McapWriter.close_chunk in
+    its place, every .mcap file of the same writes is the same, byte for byte, and so is metadata.yaml
+    (chunks close on size only here: the wall-clock interval is an hour)."""
+    from gyrocompass_sim.bag import bagio
+
+    noise = random.Random(7)  # incompressible payloads: the split files fill at the same pace compressed
+    messages = [
+        ("/fix" if i % 3 else "heading/deviation", 1_000 + 37 * i - 5 * (i % 7), noise.randbytes(i % 400 + 1))
+        for i in range(5000)
+    ]
+    options = {"compression": compression, "chunk_size": 64 * 1024, "chunk_interval": 3600.0}
+    if split:
+        options["max_size"] = 300 * 1024
+
+    def write(path: Path) -> None:
+        with BagWriter(path, **options) as bag:
+            bag.add_topic("/fix", "sensor_msgs/msg/NavSatFix")
+            bag.add_topic("heading/deviation", "geometry_msgs/msg/Vector3Stamped")
+            for topic, stamp, data in messages:
+                bag.write(topic, stamp, data)
+            assert bag.message_count == len(messages) and bag.counts["/fix"] == 3333
+
+    write(tmp_path / "ours" / "bag")
+    monkeypatch.setattr(bagio, "_close_chunk", lambda storage: storage.close_chunk())
+    write(tmp_path / "ref" / "bag")
+    ours, ref = tmp_path / "ours" / "bag", tmp_path / "ref" / "bag"
+    names = sorted(p.name for p in ours.iterdir())
+    assert names == sorted(p.name for p in ref.iterdir())
+    assert len(names) > 2 if split else len(names) == 2
+    for name in names:
+        assert (ours / name).read_bytes() == (ref / name).read_bytes(), name
+    assert [m.data for m in read_bag(ours)] == [m.data for m in read_bag(ref)]

@@ -239,6 +239,7 @@ class BagWriter:
             raise BagError(f"max_size {max_size} must be >= 4096 bytes")
         self.max_duration_ns = None if max_duration is None else int(max_duration * 1e9)
         self.max_size = max_size
+        self._splits = max_duration is not None or max_size is not None
         self._files: list[dict[str, int | str]] = []  # closed split files: path, start, end, count
         self._file_start: int | None = None  # first message time of the open file
         self._file_end = 0
@@ -249,11 +250,18 @@ class BagWriter:
         self._writer: Writer | None = None
         self._storage: McapWriter | None = None
         self._connections: dict[str, Any] = {}
-        self._counts: dict[str, int] = {}
+        self._counts: dict[str, int] = {}  # per topic, messages of the closed chunks
+        self._topic_of: dict[int, str] = {}  # channel id -> topic
+        self._lanes: dict[str, int] = {}  # topic as written (either spelling) -> channel id, while open
         self._chunk_started = 0.0  # monotonic time of the first message of the pending chunk
-        self._chunks_seen = 0
-        self._unflushed = 0
         self._closed = False
+        # The pending chunk, written into rosbags' PendingChunk directly (see _refresh and _settle): its
+        # message index, its buffer's write and length, its time span and message count.
+        self._msgs: dict[int, list[tuple[int, int]]] = {}
+        self._put: Any = None
+        self._pos = 0
+        self._lo, self._hi = 2**63 - 1, 0
+        self._pending = 0
 
     @property
     def mcap_path(self) -> Path:
@@ -273,17 +281,20 @@ class BagWriter:
     @property
     def message_count(self) -> int:
         """Messages written so far (all topics)."""
-        return sum(self._counts.values())
+        return sum(self._counts.values()) + self._pending
 
     @property
     def unflushed(self) -> int:
         """Messages written to the pending chunk but not yet to disk (lost on a SIGKILL now)."""
-        return self._unflushed
+        return self._pending
 
     @property
     def counts(self) -> dict[str, int]:
         """Messages written so far per topic."""
-        return dict(self._counts)
+        counts = dict(self._counts)
+        for channel, index in self._msgs.items():
+            counts[self._topic_of[channel]] += len(index)
+        return counts
 
     @property
     def topics(self) -> dict[str, str]:
@@ -309,6 +320,7 @@ class BagWriter:
             raise BagError("rosbags MCAP writer has an unexpected layout (rosbags==0.11.9 expected)")
         storage.compression, storage.compressor = _compressor(self.compression)
         self._writer, self._storage = writer, storage
+        self._refresh()
         return self
 
     def __enter__(self) -> BagWriter:
@@ -372,48 +384,95 @@ class BagWriter:
             raise BagError(f"{self.path}: cannot add topic {name!r} ({msgtype}): {error}") from None
         self._counts[name] = 0
         self._qos_text[name] = _qos_text(qos)
+        self._topic_of[self._connections[name].id] = name
+        self._lanes[name] = self._connections[name].id
+        self._refresh()  # the channel record went into the pending chunk
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Append one CDR-serialised message of an added topic at ``timestamp_ns`` (ns)."""
-        writer = self._require_open()
-        connection = self._connections.get(topic)
-        if connection is None:
-            connection = self._connections.get(fully_qualified(topic))
-            if connection is None:
-                raise BagError(
-                    f"{self.path}: topic {fully_qualified(topic)!r} was not added (add_topic first)"
-                )
-        stamp = int(timestamp_ns)
+        """Append one CDR-serialised message of an added topic at ``timestamp_ns`` (ns).
+
+        The lean path of every message: one MCAP Message record (the bytes rosbags' ``McapWriter.write``
+        writes) into the pending chunk, its index entry and the chunk's time span; the counts and
+        statistics rosbags keeps per message are settled per chunk (:meth:`_settle`).
+        """
+        channel = self._lanes.get(topic)
+        if channel is None:
+            channel = self._channel(topic)
+        stamp = timestamp_ns if type(timestamp_ns) is int else int(timestamp_ns)
         if stamp < 0:
-            raise BagError(f"{self.path}: negative timestamp {timestamp_ns} ns on {connection.topic!r}")
-        storage = self._storage
-        assert storage is not None
-        if self._file_count and self.splitting and self._split_due(stamp):
+            raise BagError(
+                f"{self.path}: negative timestamp {timestamp_ns} ns on {self._topic_of[channel]!r}"
+            )
+        if self._splits and (self._file_count or self._pending) and self._split_due(stamp):
             self._split()
-            storage = self._storage
-            assert storage is not None
-        if self._file_start is None or stamp < self._file_start:
-            self._file_start = stamp
-        if stamp > self._file_end:
-            self._file_end = stamp
-        self._file_count += 1
+        pos = self._pos
+        self._msgs[channel].append((stamp, pos))
+        size = len(data)
+        put = self._put
+        put(_MESSAGE_RECORD.pack(0x05, 22 + size, channel, 0, stamp, stamp))
+        put(data)
+        pos += 31 + size
+        self._pos = pos
+        if stamp < self._lo:
+            self._lo = stamp
+        if stamp > self._hi:
+            self._hi = stamp
+        self._pending += 1
         if not self._chunk_started:
             self._chunk_started = time.monotonic()
-        _append_message(storage, connection.id, stamp, data)  # what rosbags' Writer.write does, leaner
-        writer.counts[connection.id] += 1  # and the rest of rosbags' Writer.write
-        if stamp < writer.min_timestamp:
-            writer.min_timestamp = stamp
-        if stamp > writer.max_timestamp:
-            writer.max_timestamp = stamp
-        self._counts[connection.topic] += 1
-        self._unflushed += 1
-        if (
-            storage.chunk.bio.tell() >= self.chunk_size
-            or time.monotonic() - self._chunk_started >= self.chunk_interval
-        ):
+            if pos >= self.chunk_size:  # the chunk's first message alone fills it
+                self.flush()
+        elif pos >= self.chunk_size or time.monotonic() - self._chunk_started >= self.chunk_interval:
             self.flush()
-        elif len(storage.chunks) != self._chunks_seen:  # the chunk closed itself (1 MiB)
-            self._flush_file()
+
+    def _channel(self, topic: str) -> int:
+        """The channel id of ``topic`` (either spelling); raises BagError if closed or not added."""
+        self._require_open()
+        connection = self._connections.get(fully_qualified(topic))
+        if connection is None:
+            raise BagError(f"{self.path}: topic {fully_qualified(topic)!r} was not added (add_topic first)")
+        self._lanes[topic] = connection.id
+        return int(connection.id)
+
+    def _refresh(self) -> None:
+        """Point the lean path at the pending chunk of the open file (after it changed)."""
+        assert self._storage is not None
+        chunk = self._storage.chunk
+        self._msgs, self._put, self._pos = chunk.msgs, chunk.bio.write, chunk.bio.tell()
+
+    def _settle(self) -> None:
+        """Bring the bookkeeping of rosbags' Writer and McapWriter, and our own, up to the pending chunk's
+        messages (what their ``write`` does per message); before the chunk is closed."""
+        writer, storage = self._writer, self._storage
+        assert writer is not None and storage is not None
+        if not self._pending:
+            return
+        lo, hi = self._lo, self._hi
+        chunk = storage.chunk
+        chunk.message_start_time = min(chunk.message_start_time, lo)
+        chunk.message_end_time = max(chunk.message_end_time, hi)
+        storage.message_start_time = min(storage.message_start_time, lo)
+        storage.message_end_time = max(storage.message_end_time, hi)
+        writer.min_timestamp = min(writer.min_timestamp, lo)
+        writer.max_timestamp = max(writer.max_timestamp, hi)
+        for channel, index in chunk.msgs.items():
+            count = len(index)
+            storage.channel_stats[channel] += count
+            writer.counts[channel] += count
+            self._counts[self._topic_of[channel]] += count
+        self._file_start = lo if self._file_start is None else min(self._file_start, lo)
+        self._file_end = max(self._file_end, hi)
+        self._file_count += self._pending
+        self._pending = 0
+        self._lo, self._hi = 2**63 - 1, 0
+
+    def _close_chunk(self) -> None:
+        """Settle and close the pending chunk (if any message is in it); the lean path moves to the next."""
+        assert self._storage is not None
+        self._settle()
+        if self._storage.chunk.msgs:
+            _close_chunk(self._storage)
+        self._refresh()
 
     def write_message(self, topic: str, timestamp_ns: int, msg: Any) -> None:
         """Serialise the rclpy message ``msg`` and append it; adds the topic from the message type if new."""
@@ -427,14 +486,14 @@ class BagWriter:
         """Write the pending chunk (if any message is in it) and flush the file to the operating system."""
         if self._storage is None:
             return
-        if self._storage.chunk.msgs:
-            self._storage.close_chunk()
+        self._close_chunk()
         self._chunk_started = 0.0
         self._flush_file()
 
     def _split_due(self, timestamp_ns: int) -> bool:
-        assert self._storage is not None and self._file_start is not None
-        if self.max_duration_ns is not None and timestamp_ns - self._file_start >= self.max_duration_ns:
+        assert self._storage is not None
+        start = self._lo if self._file_start is None else min(self._file_start, self._lo)
+        if self.max_duration_ns is not None and timestamp_ns - start >= self.max_duration_ns:
             return True
         return self.max_size is not None and self._storage.bio.tell() >= self.max_size
 
@@ -446,8 +505,7 @@ class BagWriter:
         """Close the open file (summary, footer) as NAME_<k>.mcap and go on in a new NAME.mcap."""
         writer, storage = self._writer, self._storage
         assert writer is not None and storage is not None
-        if storage.chunk.msgs:
-            storage.close_chunk()
+        self._close_chunk()
         storage.close(9, "")
         name = f"{self.path.name}_{len(self._files)}.mcap"
         os.replace(self.mcap_path, self.path / name)
@@ -462,7 +520,7 @@ class BagWriter:
             fresh.add_connection(connection, self._qos_text[connection.topic])
         writer.storage = fresh
         self._storage = fresh
-        self._chunks_seen = 0
+        self._refresh()
         self._chunk_started = 0.0
         self._file_start, self._file_end, self._file_count = None, 0, 0
         self._flush_file()
@@ -475,9 +533,12 @@ class BagWriter:
 
     def close(self) -> None:
         """Write the pending chunk, the MCAP summary and ``metadata.yaml``; idempotent."""
+        if self._writer is not None:
+            self._close_chunk()  # rosbags' close() closes what is left (a chunk of schemas only)
         writer, self._writer = self._writer, None
         self._storage = None
         self._closed = True
+        self._lanes.clear()
         if writer is None:
             return
         try:
@@ -494,9 +555,6 @@ class BagWriter:
     def _flush_file(self) -> None:
         assert self._storage is not None
         self._storage.bio.flush()
-        self._chunks_seen = len(self._storage.chunks)
-        if not self._storage.chunk.msgs:
-            self._unflushed = 0
 
     def _require_open(self) -> Writer:
         if self._writer is None:
@@ -507,29 +565,61 @@ class BagWriter:
 
 _MESSAGE_RECORD = struct.Struct("<BQHIQQ")
 """An MCAP Message record's opcode (0x05), length, channel id, sequence, log time and publish time."""
-_CHUNK_LIMIT = 2**20
-"""rosbags' McapWriter closes a chunk beyond this many bytes (rosbags==0.11.9)."""
+_CHUNK_HEAD = struct.Struct("<BQQQQI")
+"""An MCAP Chunk record's opcode (0x06), length, message start and end time, uncompressed size, CRC."""
+_INDEX_HEAD = struct.Struct("<BQHI")
+"""An MCAP MessageIndex record's opcode (0x07), length, channel id and length of its (time, offset) array."""
+_U32, _U64 = struct.Struct("<I"), struct.Struct("<Q")
 
 
-def _append_message(storage: McapWriter, channel: int, stamp: int, data: bytes | memoryview) -> None:
-    """Append one Message record to the open chunk of rosbags' McapWriter, with the bookkeeping its
-    ``write`` does (the same bytes; one ``struct.pack`` instead of a dozen calls per message)."""
+def _close_chunk(storage: McapWriter) -> None:
+    """rosbags' ``McapWriter.close_chunk``, the same bytes with one ``struct.pack`` per record instead of
+    two writes per message: the Chunk record of the pending chunk, its MessageIndex records, and its
+    ChunkIndex kept for the summary; then a new pending chunk."""
+    from collections import defaultdict
+    from io import BytesIO
+
+    from rosbags.rosbag2.storage_mcap import PendingChunk
+
     chunk = storage.chunk
-    if stamp < storage.message_start_time:
-        storage.message_start_time = stamp
-    if stamp > storage.message_end_time:
-        storage.message_end_time = stamp
-    storage.channel_stats[channel] += 1
-    if stamp < chunk.message_start_time:
-        chunk.message_start_time = stamp
-    if stamp > chunk.message_end_time:
-        chunk.message_end_time = stamp
-    bio = chunk.bio
-    chunk.msgs[channel].append((stamp, bio.tell()))
-    bio.write(_MESSAGE_RECORD.pack(0x05, 22 + len(data), channel, 0, stamp, stamp))
-    bio.write(data)
-    if bio.tell() > _CHUNK_LIMIT:
-        storage.close_chunk()
+    raw = chunk.bio.getvalue()
+    compressed = storage.compressor(raw)
+    compression = storage.compression.encode()
+    start, end = chunk.message_start_time, chunk.message_end_time
+    bio = storage.bio
+    chunk_start = bio.tell()
+    length = 8 + 8 + 8 + 4 + 4 + len(compression) + 8 + len(compressed)
+    bio.write(
+        _CHUNK_HEAD.pack(0x06, length, start, end, len(raw), 0)
+        + _U32.pack(len(compression))
+        + compression
+        + _U64.pack(len(compressed))
+    )
+    bio.write(compressed)
+    chunk_end = chunk_start + 9 + length
+    offsets: list[tuple[int, int]] = []
+    records: list[bytes] = []
+    offset = chunk_end
+    for channel, index in chunk.msgs.items():
+        offsets.append((channel, offset))
+        size = 16 * len(index)
+        record = _INDEX_HEAD.pack(0x07, 6 + size, channel, size) + struct.pack(
+            f"<{2 * len(index)}Q", *[value for entry in index for value in entry]
+        )
+        records.append(record)
+        offset += len(record)
+    bio.write(b"".join(records))
+    summary = BytesIO()
+    summary.write(
+        struct.pack("<QQQQI", start, end, chunk_start, chunk_end - chunk_start, 10 * len(offsets))
+        + b"".join(struct.pack("<HQ", channel, at) for channel, at in offsets)
+        + _U64.pack(offset - chunk_end)
+        + _U32.pack(len(compression))
+        + compression
+        + struct.pack("<QQ", len(compressed), len(raw))
+    )
+    storage.chunks.append(summary)  # rosbags writes it as a ChunkIndex record (its length: tell())
+    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
 
 def _qos_text(qos: Sequence[Qos]) -> str:
