@@ -260,3 +260,112 @@ def test_unencodable_text_is_replaced_not_raised():
     assert (msg.status[0].message, msg.status[0].values[0].value) == ("m!", "/tmp/?.bag")
     imu = deserialize_message(imu_bytes(NS, "g\udcff", 1.0, 0.0, 1e-4), Imu)
     assert imu.header.frame_id == "g?"
+
+
+# -- byte for byte: the encoders write what rosbags writes ----------------------------------------------
+# (rclpy's serialisation leaves the alignment padding uninitialised, rosbags writes zeros as cdr.py does)
+any_floats = st.floats(width=64)  # NaN and infinities included
+any_frames = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=19)
+
+
+def _rosbags_value(store, node, value):
+    import numpy as np
+
+    kind, spec = node
+    if kind == 1:  # a base type
+        if spec[0] == "byte":
+            return value[0] if isinstance(value, bytes) else int(value)
+        return value
+    if kind == 2:  # a message
+        return _rosbags_message(store, spec, value)
+    (element, _size) = spec
+    if element[0] == 1 and element[1][0] != "string":
+        return np.asarray(list(value), dtype=element[1][0])
+    return [_rosbags_value(store, element, v) for v in value]
+
+
+def _rosbags_message(store, msgtype, msg):
+    fields = store.fielddefs[msgtype][1]
+    return store.types[msgtype](**{n: _rosbags_value(store, node, getattr(msg, n)) for n, node in fields})
+
+
+def rosbags_bytes(msg) -> bytes:
+    """rosbags' little-endian CDR of an rclpy message (converted field by field)."""
+    store = ros_typestore()
+    msgtype = f"{type(msg).__module__.split('.')[0]}/msg/{type(msg).__name__}"
+    return bytes(store.serialize_cdr(_rosbags_message(store, msgtype, msg), msgtype, little_endian=True))
+
+
+@settings(max_examples=300, deadline=None)
+@given(stamps, any_frames, finite, any_floats, any_floats)
+def test_imu_bytes_are_rosbags_bytes(stamp, frame, heading, rate, variance):
+    """imu_bytes (constant fields packed once per frame_id) is rosbags' serialisation of imu_message."""
+    assert imu_bytes(stamp, frame, heading, rate, variance) == rosbags_bytes(
+        imu_message(stamp, frame, heading, rate, variance)
+    )
+
+
+@settings(max_examples=300, deadline=None)
+@given(stamps, any_frames, any_floats, any_floats, any_floats)
+def test_vector3_stamped_is_rosbags_bytes(stamp, frame, x, y, z):
+    assert cdr.encode_vector3_stamped(stamp, frame, x, y, z) == rosbags_bytes(
+        deviation_message(stamp, frame, x, y, z)
+    )
+
+
+@settings(max_examples=100, deadline=None)
+@given(stamps, any_frames, finite, any_floats, any_floats, st.floats(-10.0, 10.0), st.floats(-1.0, 1.0))
+def test_heading_payloads_are_rosbags_bytes(stamp, frame, heading, rate, variance, true_heading, true_rate):
+    out = HeadingOutput(
+        stamp_ns=stamp, heading=heading, rate_of_turn=rate, true_heading=true_heading, true_rate=true_rate,
+        variance=variance, valid=True, alpha=0.01, beta=1e-5, gamma=2e-5, delta=0.1, alpha_star=rate,
+        delta_star=0.1, x1=variance, total_deviation=heading, correction=0.0, latitude=1.0, state="settled",
+        supported=True, state_time_ns=NS,
+    )  # fmt: skip
+    for publish_true in (False, True):
+        payloads = heading_payloads(out, frame, publish_true)
+        expected = [(t, rosbags_bytes(m)) for t, m in heading_messages(out, frame, publish_true)]
+        assert payloads == expected
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    stamps,
+    texts,
+    st.lists(
+        st.tuples(st.integers(0, 3), texts, texts, texts, st.lists(st.tuples(texts, texts), max_size=8)),
+        max_size=3,
+    ),
+)
+def test_diagnostic_array_is_rosbags_bytes(stamp, frame, statuses):
+    """encode_diagnostic_array (keys encoded once, per alignment) is rosbags' serialisation, byte for byte,
+    for strings of every length modulo 4, repeated keys (cached) and non-ASCII text."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
+    msg.header.frame_id = frame
+    for level, name, message, hardware_id, values in statuses:
+        entry = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
+        entry.values = [KeyValue(key=k, value=v) for k, v in values]
+        msg.status.append(entry)
+    for _ in range(2):  # the second time from the caches
+        assert cdr.encode_diagnostic_array(stamp, frame, statuses) == rosbags_bytes(msg)
+
+
+def test_diagnostics_bytes_are_rosbags_bytes_along_a_run():
+    """The diagnostics of a pipeline run, every status of 60 s at 10 Hz, against rosbags' serialisation."""
+    from gyrocompass_sim.rosmsg.contract import diagnostics_bytes, diagnostics_message
+    from gyrocompass_sim.rosmsg.pipeline import CompassPipeline
+
+    pipeline = CompassPipeline()
+    count = 0
+    for k in range(600):
+        now = 100 * NS + k * NS // 10
+        pipeline.on_fix(fix_message(now, math.radians(60.0)), now)
+        pipeline.on_vel(vel_message(now, 3.0, 4.0 + 1e-3 * k), now)
+        status = pipeline.tick_payloads(now)[1]
+        if status is not None:
+            count += 1
+            assert diagnostics_bytes(status) == rosbags_bytes(diagnostics_message(status))
+    assert count >= 50

@@ -15,10 +15,12 @@ The tests check every function against rclpy's serialisation of the same values,
 
 from __future__ import annotations
 
+import functools
 import struct
 
 __all__ = [
     "CdrError",
+    "ImuEncoder",
     "decode_navsatfix",
     "decode_odometry",
     "decode_twist_stamped",
@@ -36,8 +38,9 @@ _DOUBLE2 = {"<": struct.Struct("<2d"), ">": struct.Struct(">2d")}
 _DOUBLE3 = {"<": struct.Struct("<3d"), ">": struct.Struct(">3d")}
 _DOUBLE4 = {"<": struct.Struct("<4d"), ">": struct.Struct(">4d")}
 _LENGTH = {"<": struct.Struct("<I"), ">": struct.Struct(">I")}
+_STAMP_LE = struct.Struct("<iI")
+_LENGTH_LE = _LENGTH["<"]
 _IMU_BODY = struct.Struct("<37d")
-_VECTOR3 = struct.Struct("<3d")
 
 
 class CdrError(ValueError):
@@ -130,12 +133,18 @@ def decode_odometry(
     return stamp, orientation, linear_x, linear_y, angular_z
 
 
+@functools.lru_cache(maxsize=256)
+def _frame_block(frame_id: str) -> bytes:
+    """The frame_id string of a std_msgs/Header and the padding after it to the 8-byte alignment of a
+    double (what follows the stamp; the same for every message of that frame)."""
+    name = frame_id.encode("utf-8", errors="replace").replace(b"\x00", b"") + b"\x00"
+    return _LENGTH_LE.pack(len(name)) + name + b"\x00" * ((-(12 + len(name))) % 8)
+
+
 def _header_bytes(stamp_ns: int, frame_id: str) -> bytes:
     """The encapsulation header and a std_msgs/Header, padded to the 8-byte alignment of a double."""
-    name = frame_id.encode("utf-8", errors="replace").replace(b"\x00", b"") + b"\x00"
     stamp_ns = max(0, int(stamp_ns))
-    body = struct.pack("<iII", stamp_ns // NS, stamp_ns % NS, len(name)) + name
-    return _HEADER_LE + body + b"\x00" * ((-len(body)) % 8)
+    return _HEADER_LE + _STAMP_LE.pack(stamp_ns // NS, stamp_ns % NS) + _frame_block(frame_id)
 
 
 def encode_imu(
@@ -159,20 +168,94 @@ def encode_imu(
     )
 
 
+class ImuEncoder:
+    """:func:`encode_imu` of one frame_id with the fields a heading output does not change fixed: the
+    first 8 orientation covariances, the angular velocity covariance, the linear acceleration and its
+    covariance. :meth:`encode` packs the rest in one ``struct`` call (the same bytes)."""
+
+    def __init__(
+        self,
+        frame_id: str,
+        orientation_covariance_head: tuple[float, ...],
+        angular_velocity_covariance: tuple[float, ...],
+        linear_acceleration: tuple[float, float, float],
+        linear_acceleration_covariance: tuple[float, ...],
+    ) -> None:
+        """Fix ``frame_id``, orientation_covariance[0:8], and the other constant fields."""
+        if (len(orientation_covariance_head), len(angular_velocity_covariance)) != (8, 9) or (
+            len(linear_acceleration),
+            len(linear_acceleration_covariance),
+        ) != (3, 9):
+            raise ValueError("ImuEncoder needs 8 orientation covariances, then 9, 3 and 9 values")
+        self._block = _frame_block(frame_id)
+        self._head = struct.pack("<8d", *orientation_covariance_head)
+        self._tail = struct.pack(
+            "<21d", *angular_velocity_covariance, *linear_acceleration, *linear_acceleration_covariance
+        )
+        self._pack = struct.Struct(f"<4siI{len(self._block)}s4d64sd3d168s").pack
+
+    def encode(
+        self,
+        stamp_ns: int,
+        orientation: tuple[float, float, float, float],
+        variance: float,
+        angular_velocity: tuple[float, float, float],
+    ) -> bytes:
+        """The serialised Imu at ``stamp_ns`` [ns] of ``orientation`` (x, y, z, w), orientation_covariance[8]
+        = ``variance`` and ``angular_velocity`` (x, y, z) [rad/s]."""
+        stamp_ns = max(0, int(stamp_ns))
+        x, y, z, w = orientation
+        rx, ry, rz = angular_velocity
+        return self._pack(
+            _HEADER_LE, stamp_ns // NS, stamp_ns % NS, self._block, x, y, z, w,
+            self._head, variance, rx, ry, rz, self._tail,
+        )  # fmt: skip
+
+
+@functools.lru_cache(maxsize=256)
+def _vector3_stamped_pack(frame_id: str) -> tuple[bytes, functools.partial[bytes]]:
+    block = _frame_block(frame_id)
+    return block, functools.partial(struct.Struct(f"<4siI{len(block)}s3d").pack, _HEADER_LE)
+
+
 def encode_vector3_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: float) -> bytes:
     """A serialised geometry_msgs/Vector3Stamped."""
-    return _header_bytes(stamp_ns, frame_id) + _VECTOR3.pack(x, y, z)
+    block, pack = _vector3_stamped_pack(frame_id)
+    stamp_ns = max(0, int(stamp_ns))
+    return pack(stamp_ns // NS, stamp_ns % NS, block, x, y, z)
 
 
 def _string(out: bytearray, text: str) -> None:
     """Append a CDR string (uint32 length with the NUL, aligned to 4 from the end of the header); a NUL
     inside the text would end it for every C reader, so NULs are dropped; a lone surrogate (a file name
     decoded with surrogateescape) has no UTF-8 form and becomes ``?``."""
-    out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
-    data = text.encode("utf-8", errors="replace").replace(b"\x00", b"")
-    out.extend(_LENGTH["<"].pack(len(data) + 1))
-    out.extend(data)
-    out.append(0)
+    out.extend(_PADS[-(len(out) - 4) & 3])
+    out.extend(_cdr_string(text))
+
+
+_PADS = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
+_CONSTANT_STRINGS: dict[str, bytes] = {}
+"""CDR strings of the texts that recur in every diagnostics message (keys, names), by text."""
+_CONSTANT_STRINGS_MAX = 4096
+
+
+def _cdr_string(text: str) -> bytes:
+    """A CDR string, unaligned: uint32 length with the NUL, the UTF-8 bytes (NULs dropped, a lone
+    surrogate as ``?``), the NUL."""
+    data = text.encode("utf-8", "replace")
+    if b"\x00" in data:
+        data = data.replace(b"\x00", b"")
+    return _LENGTH_LE.pack(len(data) + 1) + data + b"\x00"
+
+
+def _constant_string(text: str) -> bytes:
+    """:func:`_cdr_string` of a recurring text, encoded once (at most 4096 distinct texts are kept)."""
+    data = _CONSTANT_STRINGS.get(text)
+    if data is None:
+        data = _cdr_string(text)
+        if len(_CONSTANT_STRINGS) < _CONSTANT_STRINGS_MAX:
+            _CONSTANT_STRINGS[text] = data
+    return data
 
 
 def encode_diagnostic_array(
@@ -182,21 +265,67 @@ def encode_diagnostic_array(
 ) -> bytes:
     """A serialised diagnostic_msgs/DiagnosticArray of ``(level, name, message, hardware_id,
     [(key, value), ...])`` statuses (level: 0 OK, 1 WARN, 2 ERROR, 3 STALE, as an int or one byte,
-    the type rclpy gives DiagnosticStatus.OK and the others)."""
+    the type rclpy gives DiagnosticStatus.OK and the others).
+
+    The keys, names and hardware ids are encoded once per distinct text (they recur in every message);
+    the parts are joined once: ``pos`` is the offset from the end of the encapsulation header, which
+    the 4-byte alignment of every string length counts from."""
     stamp_ns = max(0, int(stamp_ns))
-    out = bytearray(_HEADER_LE)
-    out.extend(struct.pack("<iI", stamp_ns // NS, stamp_ns % NS))
-    _string(out, frame_id)
-    out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
-    out.extend(_LENGTH["<"].pack(len(statuses)))
+    pads = _PADS
+    frame = _cdr_string(frame_id)
+    parts = [_HEADER_LE, _STAMP_LE.pack(stamp_ns // NS, stamp_ns % NS), frame]
+    pos = 8 + len(frame)
+    parts.append(pads[-pos & 3])
+    pos += -pos & 3
+    parts.append(_LENGTH_LE.pack(len(statuses)))
+    pos += 4
+    append = parts.append
     for level, name, message, hardware_id, values in statuses:
-        out.append(level[0] if isinstance(level, bytes) else level & 0xFF)
-        _string(out, name)
-        _string(out, message)
-        _string(out, hardware_id)
-        out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
-        out.extend(_LENGTH["<"].pack(len(values)))
+        append(bytes((level[0] if isinstance(level, bytes) else level & 0xFF,)))
+        pos += 1
+        for text in (_constant_string(name), _cdr_string(message), _constant_string(hardware_id)):
+            pad = -pos & 3
+            append(pads[pad])
+            append(text)
+            pos += pad + len(text)
+        pad = -pos & 3
+        append(pads[pad])
+        append(_LENGTH_LE.pack(len(values)))
+        pos += pad + 4
+        prefixes = _KEY_PREFIXES
+        length = _LENGTH_LE.pack
         for key, value in values:
-            _string(out, key)
-            _string(out, value)
-    return bytes(out)
+            table = prefixes.get(key)
+            if table is None:
+                table = _key_prefixes(key)
+            prefix, delta = table[pos & 3]
+            try:
+                data = value.encode()
+            except UnicodeEncodeError:
+                data = value.encode("utf-8", "replace")
+            if b"\x00" in data:
+                data = data.replace(b"\x00", b"")
+            size = len(data)
+            append(prefix + length(size + 1) + data + b"\x00")
+            pos += delta + size + 5
+    return b"".join(parts)
+
+
+_KEY_PREFIXES: dict[str, tuple[tuple[bytes, int], ...]] = {}
+"""What precedes a KeyValue's value length, by key and by the offset modulo 4 the KeyValue starts at:
+(the key's padding, the key string, the value's padding; its length)."""
+
+
+def _key_prefixes(key: str) -> tuple[tuple[bytes, int], ...]:
+    """The 4 :data:`_KEY_PREFIXES` entries of ``key`` (kept for at most 4096 distinct keys)."""
+    text = _cdr_string(key)
+    table = []
+    for start in range(4):
+        pad = -start & 3
+        after = start + pad + len(text)
+        prefix = _PADS[pad] + text + _PADS[-after & 3]
+        table.append((prefix, len(prefix)))
+    entry = tuple(table)
+    if len(_KEY_PREFIXES) < _CONSTANT_STRINGS_MAX:
+        _KEY_PREFIXES[key] = entry
+    return entry

@@ -28,6 +28,7 @@ Every output is stamped with the time it describes: the tick's clock time with `
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -253,18 +254,24 @@ def imu_message(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: floa
     return msg
 
 
-def imu_bytes(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: float, variance: float) -> bytes:
-    """The serialised :func:`imu_message` of the same arguments, built without a message object."""
-    orientation, covariance, yaw_rate = imu_fields(heading, rate_of_turn, variance)
-    return cdr.encode_imu(
-        stamp_ns,
+@functools.lru_cache(maxsize=64)
+def _imu_encoder(frame_id: str) -> cdr.ImuEncoder:
+    """The Imu layout of :func:`imu_fields` for ``frame_id``, its constant fields packed once."""
+    return cdr.ImuEncoder(
         frame_id,
-        orientation,
-        covariance,
-        (0.0, 0.0, yaw_rate),
+        tuple(_diag3(UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, 0.0))[:8],
         _RATE_COVARIANCE,
         (0.0, 0.0, 0.0),
         _NO_ACCELERATION_COVARIANCE,
+    )
+
+
+def imu_bytes(stamp_ns: int, frame_id: str, heading: float, rate_of_turn: float, variance: float) -> bytes:
+    """The serialised :func:`imu_message` of the same arguments, built without a message object (the
+    fields of :func:`imu_fields`; the constant ones packed once per frame_id)."""
+    yaw = heading_to_yaw(heading)
+    return _imu_encoder(frame_id).encode(
+        stamp_ns, (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)), variance, (0.0, 0.0, -rate_of_turn)
     )
 
 
