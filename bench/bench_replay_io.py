@@ -1,4 +1,6 @@
-"""Replay's I/O cost per 10 Hz tick, part by part, of this tree against a git reference (default ``main``).
+"""Replay's I/O cost per 10 Hz tick, part by part, of this tree against a git reference tree.
+
+The reference is the merge base with ``main`` unless ``--ref`` names another.
 
 Writes a 1 h input bag (fix + vel at 10 Hz), replays it once with the current tree while recording what
 replay's I/O handles (the messages read, the heading outputs and sensor statuses encoded, the messages
@@ -16,7 +18,7 @@ reference's (``git archive REF gyrocompass_sim``, imported as a separate package
 CPU time (``time.process_time``: the machine may be loaded), median of ``--repeats`` runs, in µs per tick
 (36001 ticks for 1 h). ``--full`` also times the whole ``replay`` of both trees. Prints a JSON report.
 
-    PYTHONPATH=$PWD .venv/bin/python bench/bench_replay_io.py [--hours 1] [--repeats 3] [--ref main]
+    PYTHONPATH=$PWD .venv/bin/python bench/bench_replay_io.py [--hours 1] [--repeats 3] [--ref REF]
 """
 
 from __future__ import annotations
@@ -193,9 +195,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--hours", type=float, default=1.0)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--ref", default="main")
+    parser.add_argument(
+        "--ref", default=None, help="git ref of the reference (default: merge base with main)"
+    )
     parser.add_argument("--full", action="store_true", help="also time the whole replay of both trees")
     args = parser.parse_args()
+    if args.ref is None:  # the tree this one started from (main may have moved on: another sensor)
+        args.ref = subprocess.run(
+            ["git", "-C", str(REPO), "merge-base", "HEAD", "main"], check=True, capture_output=True, text=True
+        ).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         reference = reference_package(args.ref, tmp)

@@ -466,3 +466,99 @@ def test_lean_chunks_are_the_bytes_rosbags_closes(tmp_path, monkeypatch, compres
     for name in names:
         assert (ours / name).read_bytes() == (ref / name).read_bytes(), name
     assert [m.data for m in read_bag(ours)] == [m.data for m in read_bag(ref)]
+
+
+def _rosbags_messages(path: Path, topics=None) -> list:
+    """The messages of a bag as rosbags' own AnyReader yields them (the reference of the fast path)."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        wanted = [c for c in reader.connections if topics is None or c.topic in topics]
+        return [(c.topic, c.msgtype, t, bytes(d)) for c, t, d in reader.messages(connections=wanted)]
+
+
+_TYPES = {
+    "/fix": "sensor_msgs/msg/NavSatFix",
+    "/vel": "geometry_msgs/msg/TwistStamped",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+def _write_ours(path: Path, messages, flush_every: int = 0, **options) -> None:
+    with BagWriter(path, chunk_interval=3600.0, **options) as bag:
+        for topic, msgtype in _TYPES.items():
+            bag.add_topic(topic, msgtype)
+        for k, (topic, stamp, data) in enumerate(messages):
+            bag.write(topic, stamp, data)
+            if flush_every and k % flush_every == flush_every - 1:
+                bag.flush()
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
+@pytest.mark.parametrize("order", ["sorted", "ties", "shuffled-in-chunks", "overlapping"])
+@pytest.mark.parametrize("split", [False, True])
+def test_fast_read_is_rosbags_reading(tmp_path, compression, order, split):
+    """read_bag reads closed MCAP chunks itself: the same messages in the same order as rosbags' reader,
+    whatever the chunk compression, equal timestamps (within and across chunks), messages out of order
+    inside chunks, chunks overlapping in time (rosbags' own reader then), split files, topic filters."""
+    from gyrocompass_sim.bag import bagio
+
+    rng = random.Random(hash((compression, order, split)) & 0xFFFF)
+    stamps = [10_000 + 1000 * (i // 3 if order == "ties" else i) for i in range(4000)]
+    if order == "shuffled-in-chunks":
+        for k in range(0, len(stamps), 50):
+            block = stamps[k : k + 50]
+            rng.shuffle(block)
+            stamps[k : k + 50] = block
+    if order == "overlapping":
+        stamps = [s + rng.randrange(-200_000, 200_000) for s in stamps]
+    topics = ("/fix", "/vel", "/diagnostics")
+    messages = [
+        (topics[i % 3], max(0, s), rng.randbytes(rng.randrange(1, 300))) for i, s in enumerate(stamps)
+    ]
+    bag = tmp_path / "bag"
+    options = {"compression": compression, "chunk_size": 16 * 1024}
+    if split:
+        options["max_size"] = 200 * 1024
+    _write_ours(bag, messages, 50 if order == "shuffled-in-chunks" else 0, **options)
+    assert len(list(bag.glob("*.mcap"))) > 1 if split else True
+    chunked = []
+    real = bagio._chunk_messages
+
+    def spy(*args):
+        chunked.append(1)
+        return real(*args)
+
+    bagio._chunk_messages = spy
+    try:
+        for wanted in (None, ["/fix", "/diagnostics"], ["vel"]):
+            names = None if wanted is None else [bagio.fully_qualified(t) for t in wanted]
+            got = [tuple(m) for m in read_bag(bag, topics=wanted)]
+            assert got == _rosbags_messages(bag, names)
+            assert len(got) == (len(messages) if wanted is None else sum(t in names for t, _, _ in messages))
+    finally:
+        bagio._chunk_messages = real
+    assert bool(chunked) == (order != "overlapping")  # which reader read them
+
+
+@pytest.mark.parametrize("storage", ["none", "zstd"])
+def test_fast_read_of_bags_rosbags_wrote(tmp_path, storage):
+    """Bags written by rosbags' own Writer (1 MiB chunks, zstd storage compression or none) read the same."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+    from gyrocompass_sim.bag.bagio import ros_typestore
+
+    rng = random.Random(3)
+    path = tmp_path / "rosbags"
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    if storage == "zstd":
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    writer.open()
+    fix = writer.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ros_typestore())
+    vel = writer.add_connection("/vel", "geometry_msgs/msg/TwistStamped", typestore=ros_typestore())
+    for i in range(6000):
+        writer.write(fix if i % 2 else vel, 5_000 + 100 * (i // 2), rng.randbytes(rng.randrange(1, 600)))
+    writer.close()
+    assert [tuple(m) for m in read_bag(path)] == _rosbags_messages(path)
+    (mcap,) = path.glob("*.mcap")
+    assert [tuple(m) for m in read_bag(mcap, topics=["vel"])] == _rosbags_messages(mcap, ["/vel"])

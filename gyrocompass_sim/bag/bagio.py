@@ -624,6 +624,15 @@ def _close_chunk(storage: McapWriter) -> None:
 
 def _qos_text(qos: Sequence[Qos]) -> str:
     """The offered_qos_profiles text of an MCAP channel, as rosbags writes it (format version 9)."""
+    try:
+        return _qos_text_of(tuple(qos))
+    except TypeError:  # an unhashable profile: not kept
+        return _qos_text_of.__wrapped__(tuple(qos))
+
+
+@functools.lru_cache(maxsize=64)
+def _qos_text_of(qos: tuple[Qos, ...]) -> str:
+    """:func:`_qos_text`, kept per profile tuple (a YAML dump costs milliseconds, per topic of a bag)."""
     from io import StringIO
 
     from rosbags.rosbag2.metadata import dump_qos_v9
@@ -795,6 +804,13 @@ class BagReader:
         if not connections:
             return
         try:
+            files = _chunked_files(reader, connections)
+            if files is not None:  # the same messages in the same order, read by _chunk_messages
+                for storage, channels in files:
+                    for chunk in storage.chunks:
+                        if any(chunk.channel_count.get(channel, 0) for channel in channels):
+                            yield from _chunk_messages(storage.bio, chunk, channels)
+                return
             for connection, timestamp, data in reader.messages(connections=connections):
                 yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
         except Exception as error:  # any failure inside rosbags here means damaged data
@@ -819,6 +835,122 @@ class BagReader:
     ) -> None:
         """Close."""
         self.close()
+
+
+_RECORD_HEAD = struct.Struct("<BQ")
+"""An MCAP record's opcode and length."""
+_MESSAGE_HEAD = struct.Struct("<BQHIQ")
+"""An MCAP Message record's opcode, length, channel id, sequence and log time."""
+
+
+def _chunked_files(
+    reader: AnyReader, connections: Sequence[Any]
+) -> list[tuple[Any, dict[int, tuple[str, str]]]] | None:
+    """The MCAP files of an open rosbags reader that :func:`_chunk_messages` reads as rosbags does, each with
+    the (topic, msgtype) of its channels of ``connections`` by channel id; None when another layout needs
+    rosbags' own reader (unindexed files, chunks overlapping in time, per-message compression, ...).
+
+    rosbags 0.11.9 yields the files of a bag one after the other, and the messages of one file in the
+    order of (log time, offset of their chunk), each chunk's messages sorted by log time (stably); with
+    chunks in file order that do not overlap in time that is each chunk's messages, sorted, in turn.
+    """
+    from rosbags.rosbag2.reader import DirectoryReader
+    from rosbags.rosbag2.storage_mcap import McapReader
+
+    readers = getattr(reader, "readers", None)
+    if not isinstance(readers, list) or len(readers) != 1:
+        return None
+    top = getattr(readers[0], "storage", None)
+    if isinstance(top, McapReader):
+        pairs = [(top, {c.id: (c.topic, c.msgtype) for c in connections})]
+    elif isinstance(top, DirectoryReader):
+        if top.metadata.compression_mode == "message":
+            return None
+        pairs = []
+        for storage in top.storages:
+            if not isinstance(storage, McapReader):
+                return None
+            channels: dict[int, tuple[str, str]] = {}
+            for x in storage.connections:  # DirectoryReader.messages' match of the bag's connections
+                match = next(
+                    (
+                        y
+                        for y in connections
+                        if y.topic == x.topic
+                        and y.msgtype == x.msgtype
+                        and y.ext == x.ext
+                        and (not x.digest or not y.digest or y.digest == x.digest)
+                    ),
+                    None,
+                )
+                if match is not None:
+                    channels[x.id] = (match.topic, match.msgtype)
+            pairs.append((storage, channels))
+    else:
+        return None
+    files = []
+    for storage, channels in pairs:
+        if not channels:
+            continue
+        chunks = storage.chunks
+        if not chunks or storage.bio is None:
+            return None
+        for before, after in zip(chunks, chunks[1:], strict=False):
+            if (
+                after.chunk_start_offset <= before.chunk_start_offset
+                or after.message_start_time < before.message_end_time
+            ):
+                return None
+        files.append((storage, channels))
+    return files
+
+
+def _chunk_messages(stream: Any, chunk: Any, channels: dict[int, tuple[str, str]]) -> list[BagMessage]:
+    """The messages of one MCAP chunk (a rosbags ChunkInfo) on ``channels``, sorted by log time (stably),
+    as rosbags' ``msgsrc`` yields them (the same checks of the chunk: size, CRC, record bounds)."""
+    from rosbags.rosbag2.storage_mcap import decompress
+
+    stream.seek(chunk.chunk_start_offset + 9 + 24)
+    (crc,) = struct.unpack("<I", stream.read(4))
+    stream.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+    compressed = stream.read(chunk.compressed_size)
+    if len(compressed) != chunk.compressed_size:
+        raise BagCorruptError(f"truncated chunk at offset {chunk.chunk_start_offset}")
+    raw = decompress(compressed, chunk.compression, chunk.uncompressed_size, crc)
+    start, stop = chunk.message_start_time, chunk.message_end_time + 1
+    end = len(raw)
+    head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    messages: list[BagMessage] = []
+    append = messages.append
+    ordered = True
+    last = -1
+    pos = 0
+    while pos < end:
+        if raw[pos] == _OP_MESSAGE:
+            if pos + 31 > end:
+                raise BagCorruptError(
+                    f"truncated message record in chunk at offset {chunk.chunk_start_offset}"
+                )
+            _, length, channel, _, log_time = message_head(raw, pos)
+            after = pos + 9 + length
+            if length < 22 or after > end:
+                raise BagCorruptError(f"bad message record in chunk at offset {chunk.chunk_start_offset}")
+            names = channels.get(channel)
+            if names is not None and start <= log_time < stop:
+                append(BagMessage(names[0], names[1], log_time, raw[pos + 31 : after]))
+                if log_time < last:
+                    ordered = False
+                last = log_time
+        else:
+            if pos + 9 > end:
+                raise BagCorruptError(f"truncated record in chunk at offset {chunk.chunk_start_offset}")
+            after = pos + 9 + head(raw, pos)[1]
+            if after > end:
+                raise BagCorruptError(f"truncated record in chunk at offset {chunk.chunk_start_offset}")
+        pos = after
+    if not ordered:
+        messages.sort(key=_time)
+    return messages
 
 
 def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> Iterator[BagMessage]:

@@ -35,7 +35,7 @@ from ..rosmsg.pipeline import CompassPipeline
 from ..sensor.config import PipelineConfig
 from ..sensor.samples import INPUT_FIX, INPUT_VEL, NS
 from ..sensor.ticker import GridTicker
-from .bagio import BagError, BagWriter, bag_info, fully_qualified, read_bag
+from .bagio import BagError, BagReader, BagWriter, fully_qualified
 
 GAP_S = 60.0
 """Silences in the inputs longer than max(GAP_S, 10·input_timeout_s) are skipped (a clock jump)."""
@@ -72,7 +72,35 @@ def replay(
     ``diagnostics_period_s`` > 0 keeps one ``diagnostics`` message per period (smaller bags). Raises
     :class:`BagError` if the bag lacks the input topics or they have other types.
     """
-    info = bag_info(bag)
+    with BagReader(bag) as reader:  # one open for the summary and the messages
+        return _replay(
+            reader,
+            bag,
+            output,
+            config,
+            fix_topic,
+            vel_topic,
+            odom_topic,
+            copy_inputs,
+            diagnostics_period_s,
+            progress,
+        )
+
+
+def _replay(
+    reader: BagReader,
+    bag: str | Path,
+    output: str | Path,
+    config: PipelineConfig,
+    fix_topic: str,
+    vel_topic: str,
+    odom_topic: str,
+    copy_inputs: bool,
+    diagnostics_period_s: float,
+    progress: Callable[[float], None] | None,
+) -> ReplayStats:
+    """:func:`replay` of ``bag``, open in ``reader``."""
+    info = reader.info
     source_topic = vel_topic if config.velocity_source == INPUT_VEL else odom_topic
     if fully_qualified(fix_topic) == fully_qualified(source_topic):
         raise BagError(f"{bag}: the fix and the velocity input are both {fully_qualified(fix_topic)}")
@@ -86,7 +114,7 @@ def replay(
     pipeline = CompassPipeline(config)
     period_ns = int(round(NS / config.rate_hz))
     end_ns = info.end_ns
-    messages = read_bag(bag, topics=list(wanted))
+    messages = reader.messages(list(wanted))
     first = next(messages, None)
     if first is None:
         raise BagError(f"{bag}: no messages on {', '.join(wanted)}")
@@ -123,26 +151,35 @@ def replay(
                     writer.write(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status))
                     outputs += 1
 
-        for message in itertools.chain([first], messages):
-            assert ticker.next_ns is not None
-            if message.timestamp_ns - ticker.next_ns > gap_ns:  # a long silence: skip it, as a clock jump
-                run_ticks(ticker.next_ns + gap_ns, inclusive=False)
-                ticker.next_ns = message.timestamp_ns // period_ns * period_ns
+        # the input callbacks by topic as the bag spells it (the serialised message straight into the sensor)
+        callbacks: dict[str, Callable[[bytes, int], object]] = {}
+        write = writer.write
+        for topic, _, stamp, data in itertools.chain([first], messages):
+            next_ns = ticker.next_ns
+            assert next_ns is not None
+            if stamp - next_ns > gap_ns:  # a long silence: skip it, as a clock jump
+                run_ticks(next_ns + gap_ns, inclusive=False)
+                ticker.next_ns = next_ns = stamp // period_ns * period_ns
                 skipped += 1
-            run_ticks(message.timestamp_ns, inclusive=False)
-            kind = wanted[fully_qualified(message.topic)]
-            if kind == INPUT_FIX:  # the serialised message straight into the sensor (rosmsg.cdr)
-                pipeline.on_fix_bytes(message.data, message.timestamp_ns)
-            elif kind == INPUT_VEL:
-                pipeline.on_vel_bytes(message.data, message.timestamp_ns)
-            else:
-                pipeline.on_odom_bytes(message.data, message.timestamp_ns)
+            if stamp > next_ns or stamp <= next_ns - period_ns:  # else no grid point is due (due() says [])
+                run_ticks(stamp, inclusive=False)
+            take = callbacks.get(topic)
+            if take is None:
+                kind = wanted[fully_qualified(topic)]
+                if kind == INPUT_FIX:
+                    take = pipeline.on_fix_bytes
+                elif kind == INPUT_VEL:
+                    take = pipeline.on_vel_bytes
+                else:
+                    take = pipeline.on_odom_bytes
+                callbacks[topic] = take
+            take(data, stamp)
             if copy_inputs:
-                writer.write(message.topic, message.timestamp_ns, message.data)
+                write(topic, stamp, data)
             inputs += 1
-            last_input_ns = message.timestamp_ns
+            last_input_ns = stamp
             if progress is not None and inputs % 500 == 0:
-                progress((message.timestamp_ns - start_ns) / span)
+                progress((stamp - start_ns) / span)
         # Tick to the last input, not to the end of the bag: other topics (a reference heading, the outputs
         # of a recording) may run on after the inputs, and the compass would only flag them stale.
         run_ticks(last_input_ns, inclusive=True)
