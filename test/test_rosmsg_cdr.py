@@ -369,3 +369,25 @@ def test_diagnostics_bytes_are_rosbags_bytes_along_a_run():
             count += 1
             assert diagnostics_bytes(status) == rosbags_bytes(diagnostics_message(status))
     assert count >= 50
+
+
+@settings(max_examples=300, deadline=None)
+@given(stamps, frames, st.floats(-90.0, 90.0), st.integers(-1, 2), st.integers(0, 140), st.binary(max_size=8))
+def test_short_decode_paths_agree_with_the_checked_ones(stamp, frame, latitude, status, cut, junk):
+    """decode_navsatfix/decode_twist_stamped take a short path for complete little-endian messages: on
+    rclpy's bytes, cut anywhere or with bytes appended, they give what the checked path gives, or the
+    same CdrError."""
+    fix = serialize_message(fix_message(stamp, math.radians(latitude), status=status, frame_id=frame))
+    vel = serialize_message(vel_message(stamp, latitude, -latitude, frame_id=frame))
+    for data, fast, checked in (
+        (fix, cdr.decode_navsatfix, cdr._decode_navsatfix),
+        (vel, cdr.decode_twist_stamped, cdr._decode_twist_stamped),
+    ):
+        for variant in (data, data[:cut], data + junk, memoryview(data)):
+            try:
+                expected = checked(variant)
+            except cdr.CdrError as error:
+                with pytest.raises(cdr.CdrError, match=str(error).replace("(", r"\(").replace(")", r"\)")):
+                    fast(variant)
+            else:
+                assert fast(variant) == expected

@@ -96,8 +96,30 @@ def _require(data: bytes | memoryview, end: int, what: str) -> None:
         raise CdrError(f"{what} needs {4 + end} bytes, the message has {len(data)}")
 
 
+_STAMP_FRAME_LE = _STAMP["<"]
+_INT8_LE = _INT8["<"]
+_DOUBLE1_LE = _DOUBLE1["<"]
+_DOUBLE2_LE = _DOUBLE2["<"]
+
+
 def decode_navsatfix(data: bytes | memoryview) -> tuple[int, float, int]:
     """(header stamp [ns], latitude [deg], status.status) of a serialised sensor_msgs/NavSatFix."""
+    size = len(data)
+    if size >= 16 and data[0] == 0 and data[1] == 1:  # little-endian and complete: the short path
+        sec, nanosec, length = _STAMP_FRAME_LE.unpack_from(data, 4)
+        offset = 12 + length
+        position = (((offset + 2) & ~1) + 2 + 7) & ~7  # _align(_align(offset + 1, 2) + 2, 8)
+        if length >= 1 and 4 + position + 12 * 8 + 1 <= size:
+            return (
+                sec * NS + nanosec,
+                _DOUBLE1_LE.unpack_from(data, 4 + position)[0],
+                _INT8_LE.unpack_from(data, 4 + offset)[0],
+            )
+    return _decode_navsatfix(data)
+
+
+def _decode_navsatfix(data: bytes | memoryview) -> tuple[int, float, int]:
+    """:func:`decode_navsatfix` of either byte order, with the error of a message that does not fit."""
     order = _byte_order(data)
     stamp, offset = _header(data, order)
     (status,) = _unpack(_INT8, data, offset, order)  # status.status; status.service is a uint16
@@ -109,6 +131,18 @@ def decode_navsatfix(data: bytes | memoryview) -> tuple[int, float, int]:
 
 def decode_twist_stamped(data: bytes | memoryview) -> tuple[int, float, float]:
     """(header stamp [ns], twist.linear.x, twist.linear.y) of a serialised geometry_msgs/TwistStamped."""
+    size = len(data)
+    if size >= 16 and data[0] == 0 and data[1] == 1:  # little-endian and complete: the short path
+        sec, nanosec, length = _STAMP_FRAME_LE.unpack_from(data, 4)
+        twist = (12 + length + 7) & ~7  # _align(12 + length, 8)
+        if length >= 1 and 4 + twist + 6 * 8 <= size:
+            linear_x, linear_y = _DOUBLE2_LE.unpack_from(data, 4 + twist)
+            return sec * NS + nanosec, linear_x, linear_y
+    return _decode_twist_stamped(data)
+
+
+def _decode_twist_stamped(data: bytes | memoryview) -> tuple[int, float, float]:
+    """:func:`decode_twist_stamped` of either byte order, with the error of a message that does not fit."""
     order = _byte_order(data)
     stamp, offset = _header(data, order)
     twist = _align(offset, 8)
