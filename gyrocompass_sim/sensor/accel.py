@@ -164,7 +164,7 @@ class AccelerationEstimator:
             if stamp_ns == newest:
                 self._samples[-1] = (stamp_ns, float(v_east), float(v_north))
                 self._sums.replace_last(self._samples)
-                self._forget(stamp_ns)
+                self._cache.clear()  # a memo within one tick: a new sample may change any fit
                 return "duplicate"
             if stamp_ns < newest:
                 if newest - stamp_ns <= self.jump_back_s * NS:
@@ -181,23 +181,8 @@ class AccelerationEstimator:
             self._samples.popleft()
             self._stamps.popleft()
             self._sums.removed += 1
-        self._forget(stamp_ns)
+        self._cache.clear()  # a memo within one tick: a new sample may change any fit
         return outcome
-
-    def _forget(self, stamp_ns: int) -> None:
-        """Drop the cached estimates a sample at ``stamp_ns`` (the newest) can change: all but the ready,
-        centred fits whose window [stamp − window/2, stamp + window/2] ends before it and (widened by at
-        most half a window into the past) starts at or after the oldest sample kept. The fit at the start
-        of a step is then the one at the end of the step before."""
-        if not self._cache:
-            return
-        half = int(self.window_s * NS / 2)
-        oldest = self._samples[0][0] + 2 * half
-        self._cache = {
-            stamp: est
-            for stamp, est in self._cache.items()
-            if est.ready and est.centred and stamp + half < stamp_ns and stamp >= oldest
-        }
 
     def estimate_at(self, stamp_ns: int) -> VelocityEstimate | None:
         """Velocity and acceleration at a stamp; None before the first sample.
@@ -213,7 +198,7 @@ class AccelerationEstimator:
         cached = self._cache.get(stamp_ns)
         if cached is None:
             cached = self._estimate(stamp_ns)
-            if len(self._cache) > 4:  # the fits are reused within a tick (and a status) only
+            if len(self._cache) > 16:
                 self._cache.clear()
             self._cache[stamp_ns] = cached
         return cached

@@ -535,7 +535,8 @@ class CompassSensor:
         while self._fixes and sample.stamp_ns <= self._fixes[-1].stamp_ns:
             self._fixes.pop()  # a repeated or older stamp replaces the newer ones: O(1) amortised
         self._fixes.append(sample)
-        while self._fixes[0].stamp_ns < sample.stamp_ns - int(self._keep_s(self.config) * NS):
+        oldest = sample.stamp_ns - int(self._keep_s(self.config) * NS)
+        while self._fixes[0].stamp_ns < oldest:
             self._fixes.popleft()
         self._fix, self._fix_rx = sample, int(receive_ns)
         self._fix_base = _least(self._fix_base, int(receive_ns) - sample.stamp_ns)

@@ -65,8 +65,10 @@ def fix_sample(
     one beyond the compass's latitude limit."""
     if int(status) < 0:
         raise InputRejected(f"fix status = {int(status)} (no fix)")
-    _finite("fix", latitude=float(latitude_deg))
-    latitude = math.radians(float(latitude_deg))
+    latitude_deg = float(latitude_deg)
+    if not math.isfinite(latitude_deg):
+        _finite("fix", latitude=latitude_deg)
+    latitude = math.radians(latitude_deg)
     try:
         params.check_latitude(latitude, "fix latitude")
     except ParameterError as error:
