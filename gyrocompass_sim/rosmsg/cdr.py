@@ -326,23 +326,27 @@ def encode_diagnostic_array(
         append(pads[pad])
         append(_LENGTH_LE.pack(len(values)))
         pos += pad + 4
-        prefixes = _KEY_PREFIXES
-        length = _LENGTH_LE.pack
+        prefixes, last = _KEY_PREFIXES, _LAST_VALUES
         for key, value in values:
             table = prefixes.get(key)
             if table is None:
                 table = _key_prefixes(key)
             prefix, delta = table[pos & 3]
-            try:
-                data = value.encode()
-            except UnicodeEncodeError:
-                data = value.encode("utf-8", "replace")
-            if b"\x00" in data:
-                data = data.replace(b"\x00", b"")
-            size = len(data)
-            append(prefix + length(size + 1) + data + b"\x00")
-            pos += delta + size + 5
+            kept = last.get(key)
+            if kept is not None and kept[0] == value:
+                text = kept[1]
+            else:
+                text = _cdr_string(value)
+                if kept is not None or len(last) < _CONSTANT_STRINGS_MAX:
+                    last[key] = (value, text)
+            append(prefix)
+            append(text)
+            pos += delta + len(text)
     return b"".join(parts)
+
+
+_LAST_VALUES: dict[str, tuple[str, bytes]] = {}
+"""The last value of each key and its CDR string: most diagnostics values do not change between messages."""
 
 
 _KEY_PREFIXES: dict[str, tuple[tuple[bytes, int], ...]] = {}
