@@ -261,7 +261,6 @@ class BagWriter:
         self._put: Any = None
         self._pos = 0
         self._lo, self._hi = 2**63 - 1, 0
-        self._pending = 0
 
     @property
     def mcap_path(self) -> Path:
@@ -287,6 +286,11 @@ class BagWriter:
     def unflushed(self) -> int:
         """Messages written to the pending chunk but not yet to disk (lost on a SIGKILL now)."""
         return self._pending
+
+    @property
+    def _pending(self) -> int:
+        """Messages in the pending chunk."""
+        return sum(len(index) for index in self._msgs.values())
 
     @property
     def counts(self) -> dict[str, int]:
@@ -403,21 +407,18 @@ class BagWriter:
             raise BagError(
                 f"{self.path}: negative timestamp {timestamp_ns} ns on {self._topic_of[channel]!r}"
             )
-        if self._splits and (self._file_count or self._pending) and self._split_due(stamp):
+        if self._splits and (self._file_count or self._msgs) and self._split_due(stamp):
             self._split()
         pos = self._pos
         self._msgs[channel].append((stamp, pos))
         size = len(data)
-        put = self._put
-        put(_MESSAGE_RECORD.pack(0x05, 22 + size, channel, 0, stamp, stamp))
-        put(data)
+        self._put(_MESSAGE_RECORD.pack(0x05, 22 + size, channel, 0, stamp, stamp) + data)
         pos += 31 + size
         self._pos = pos
         if stamp < self._lo:
             self._lo = stamp
         if stamp > self._hi:
             self._hi = stamp
-        self._pending += 1
         if not self._chunk_started:
             self._chunk_started = time.monotonic()
             if pos >= self.chunk_size:  # the chunk's first message alone fills it
@@ -463,7 +464,6 @@ class BagWriter:
         self._file_start = lo if self._file_start is None else min(self._file_start, lo)
         self._file_end = max(self._file_end, hi)
         self._file_count += self._pending
-        self._pending = 0
         self._lo, self._hi = 2**63 - 1, 0
 
     def _close_chunk(self) -> None:
