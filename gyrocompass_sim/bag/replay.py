@@ -133,6 +133,7 @@ def _replay(
             writer.add_topic(topic, MESSAGE_TYPES[kind])
         for name in OUTPUT_TOPICS:
             writer.add_topic(name, MESSAGE_TYPES[name])
+        write = writer.write
 
         def run_ticks(until_ns: int, inclusive: bool) -> None:
             nonlocal ticks, outputs, last_diagnostics
@@ -140,7 +141,7 @@ def _replay(
                 ticks += 1
                 payloads, status = pipeline.tick_payloads(tick_ns)
                 for out_topic, data in payloads:
-                    writer.write(out_topic, tick_ns, data)
+                    write(out_topic, tick_ns, data)
                 outputs += len(payloads)
                 if status is not None and (
                     not diagnostics_period_ns
@@ -148,12 +149,11 @@ def _replay(
                     or tick_ns - last_diagnostics >= diagnostics_period_ns
                 ):
                     last_diagnostics = tick_ns
-                    writer.write(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status))
+                    write(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status))
                     outputs += 1
 
         # the input callbacks by topic as the bag spells it (the serialised message straight into the sensor)
         callbacks: dict[str, Callable[[bytes, int], object]] = {}
-        write = writer.write
         for topic, _, stamp, data in itertools.chain([first], messages):
             next_ns = ticker.next_ns
             assert next_ns is not None
