@@ -18,7 +18,7 @@ measured tolerance).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -137,7 +137,16 @@ def _replay(
 
         def run_ticks(until_ns: int, inclusive: bool) -> None:
             nonlocal ticks, outputs, last_diagnostics
-            for tick_ns in ticker.due(until_ns, inclusive)[0]:
+            next_ns = ticker.next_ns
+            assert next_ns is not None
+            if not inclusive and next_ns < until_ns <= next_ns + period_ns and ticker.max_ticks is None:
+                # the common case, one grid point due: what ticker.due() returns and records, inline
+                due: Sequence[int] = (next_ns,)
+                ticker.next_ns = next_ns + period_ns
+                ticker.most = max(ticker.most, 1)
+            else:
+                due = ticker.due(until_ns, inclusive)[0]
+            for tick_ns in due:
                 ticks += 1
                 payloads, status = pipeline.tick_payloads(tick_ns)
                 for out_topic, data in payloads:
