@@ -920,6 +920,7 @@ def _chunk_messages(stream: Any, chunk: Any, channels: dict[int, tuple[str, str]
     start, stop = chunk.message_start_time, chunk.message_end_time + 1
     end = len(raw)
     head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    new = tuple.__new__  # BagMessage(...) without its keyword-argument handling: 0.2 us less per message
     messages: list[BagMessage] = []
     append = messages.append
     ordered = True
@@ -937,7 +938,7 @@ def _chunk_messages(stream: Any, chunk: Any, channels: dict[int, tuple[str, str]
                 raise BagCorruptError(f"bad message record in chunk at offset {chunk.chunk_start_offset}")
             names = channels.get(channel)
             if names is not None and start <= log_time < stop:
-                append(BagMessage(names[0], names[1], log_time, raw[pos + 31 : after]))
+                append(new(BagMessage, (names[0], names[1], log_time, raw[pos + 31 : after])))
                 if log_time < last:
                     ordered = False
                 last = log_time
