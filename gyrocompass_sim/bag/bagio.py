@@ -19,6 +19,13 @@ file is ``NAME.mcap`` while recording (renamed ``NAME_<k>.mcap`` on close).
 Chunk compression (:data:`COMPRESSIONS`): ``zstd`` (default), ``lz4`` or ``none``; the MCAP chunk records say
 which, so every MCAP reader (rosbags, ``mcap``, Foxglove, ``ros2 bag``) decompresses them.
 
+Speed (replay writes ~5 and reads ~2 messages per 10 Hz tick): rosbags' MCAP writer holds the file, its
+summary and ``metadata.yaml``, but :meth:`BagWriter.write` appends the Message records to the pending chunk
+itself and :func:`_close_chunk` writes the Chunk and MessageIndex records (the bytes rosbags writes, one
+``struct.pack`` per record); :meth:`BagReader.messages` reads the chunks of closed, indexed files itself
+(:func:`_chunk_messages`: the messages rosbags' reader yields, in its order) and leaves every other
+layout to rosbags' reader.
+
 Only this module touches rosbags, mcap and rclpy's serialisation; errors on bad input are
 :class:`BagError` subclasses with a one-line message naming the path.
 """
