@@ -19,6 +19,13 @@ file is ``NAME.mcap`` while recording (renamed ``NAME_<k>.mcap`` on close).
 Chunk compression (:data:`COMPRESSIONS`): ``zstd`` (default), ``lz4`` or ``none``; the MCAP chunk records say
 which, so every MCAP reader (rosbags, ``mcap``, Foxglove, ``ros2 bag``) decompresses them.
 
+Speed (replay writes ~5 and reads ~2 messages per 10 Hz tick): rosbags' MCAP writer holds the file, its
+summary and ``metadata.yaml``, but :meth:`BagWriter.write` appends the Message records to the pending chunk
+itself and :func:`_close_chunk` writes the Chunk and MessageIndex records (the bytes rosbags writes, one
+``struct.pack`` per record); :meth:`BagReader.messages` reads the chunks of closed, indexed files itself
+(:func:`_chunk_messages`: the messages rosbags' reader yields, in its order) and leaves every other
+layout to rosbags' reader.
+
 Only this module touches rosbags, mcap and rclpy's serialisation; errors on bad input are
 :class:`BagError` subclasses with a one-line message naming the path.
 """
@@ -261,7 +268,6 @@ class BagWriter:
         self._put: Any = None
         self._pos = 0
         self._lo, self._hi = 2**63 - 1, 0
-        self._pending = 0
 
     @property
     def mcap_path(self) -> Path:
@@ -287,6 +293,11 @@ class BagWriter:
     def unflushed(self) -> int:
         """Messages written to the pending chunk but not yet to disk (lost on a SIGKILL now)."""
         return self._pending
+
+    @property
+    def _pending(self) -> int:
+        """Messages in the pending chunk."""
+        return sum(len(index) for index in self._msgs.values())
 
     @property
     def counts(self) -> dict[str, int]:
@@ -403,21 +414,18 @@ class BagWriter:
             raise BagError(
                 f"{self.path}: negative timestamp {timestamp_ns} ns on {self._topic_of[channel]!r}"
             )
-        if self._splits and (self._file_count or self._pending) and self._split_due(stamp):
+        if self._splits and (self._file_count or self._msgs) and self._split_due(stamp):
             self._split()
         pos = self._pos
         self._msgs[channel].append((stamp, pos))
         size = len(data)
-        put = self._put
-        put(_MESSAGE_RECORD.pack(0x05, 22 + size, channel, 0, stamp, stamp))
-        put(data)
+        self._put(_MESSAGE_RECORD.pack(0x05, 22 + size, channel, 0, stamp, stamp) + data)
         pos += 31 + size
         self._pos = pos
         if stamp < self._lo:
             self._lo = stamp
         if stamp > self._hi:
             self._hi = stamp
-        self._pending += 1
         if not self._chunk_started:
             self._chunk_started = time.monotonic()
             if pos >= self.chunk_size:  # the chunk's first message alone fills it
@@ -463,7 +471,6 @@ class BagWriter:
         self._file_start = lo if self._file_start is None else min(self._file_start, lo)
         self._file_end = max(self._file_end, hi)
         self._file_count += self._pending
-        self._pending = 0
         self._lo, self._hi = 2**63 - 1, 0
 
     def _close_chunk(self) -> None:
@@ -920,6 +927,7 @@ def _chunk_messages(stream: Any, chunk: Any, channels: dict[int, tuple[str, str]
     start, stop = chunk.message_start_time, chunk.message_end_time + 1
     end = len(raw)
     head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    new = tuple.__new__  # BagMessage(...) without its keyword-argument handling: 0.2 us less per message
     messages: list[BagMessage] = []
     append = messages.append
     ordered = True
@@ -937,7 +945,7 @@ def _chunk_messages(stream: Any, chunk: Any, channels: dict[int, tuple[str, str]
                 raise BagCorruptError(f"bad message record in chunk at offset {chunk.chunk_start_offset}")
             names = channels.get(channel)
             if names is not None and start <= log_time < stop:
-                append(BagMessage(names[0], names[1], log_time, raw[pos + 31 : after]))
+                append(new(BagMessage, (names[0], names[1], log_time, raw[pos + 31 : after])))
                 if log_time < last:
                     ordered = False
                 last = log_time

@@ -18,7 +18,7 @@ measured tolerance).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,14 +133,24 @@ def _replay(
             writer.add_topic(topic, MESSAGE_TYPES[kind])
         for name in OUTPUT_TOPICS:
             writer.add_topic(name, MESSAGE_TYPES[name])
+        write = writer.write
 
         def run_ticks(until_ns: int, inclusive: bool) -> None:
             nonlocal ticks, outputs, last_diagnostics
-            for tick_ns in ticker.due(until_ns, inclusive)[0]:
+            next_ns = ticker.next_ns
+            assert next_ns is not None
+            if not inclusive and next_ns < until_ns <= next_ns + period_ns and ticker.max_ticks is None:
+                # the common case, one grid point due: what ticker.due() returns and records, inline
+                due: Sequence[int] = (next_ns,)
+                ticker.next_ns = next_ns + period_ns
+                ticker.most = max(ticker.most, 1)
+            else:
+                due = ticker.due(until_ns, inclusive)[0]
+            for tick_ns in due:
                 ticks += 1
                 payloads, status = pipeline.tick_payloads(tick_ns)
                 for out_topic, data in payloads:
-                    writer.write(out_topic, tick_ns, data)
+                    write(out_topic, tick_ns, data)
                 outputs += len(payloads)
                 if status is not None and (
                     not diagnostics_period_ns
@@ -148,12 +158,11 @@ def _replay(
                     or tick_ns - last_diagnostics >= diagnostics_period_ns
                 ):
                     last_diagnostics = tick_ns
-                    writer.write(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status))
+                    write(TOPIC_DIAGNOSTICS, tick_ns, diagnostics_bytes(status))
                     outputs += 1
 
         # the input callbacks by topic as the bag spells it (the serialised message straight into the sensor)
         callbacks: dict[str, Callable[[bytes, int], object]] = {}
-        write = writer.write
         for topic, _, stamp, data in itertools.chain([first], messages):
             next_ns = ticker.next_ns
             assert next_ns is not None
