@@ -51,4 +51,8 @@ def test_cached_estimates_equal_a_fresh_estimator(stream, order, window):
         for stamp, ve, vn in samples:
             fresh.add(stamp, ve, vn)
         for stamp in queries:
+            # the flags alone (support_at, before and after the fit is cached) are the fit's
+            assert fresh.support_at(stamp) == cached.support_at(stamp)
             assert _same(cached.estimate_at(stamp), fresh.estimate_at(stamp)), (stamp - t) / NS
+            est = fresh.estimate_at(stamp)
+            assert est is not None and cached.support_at(stamp) == (est.ready, est.centred, est.samples)

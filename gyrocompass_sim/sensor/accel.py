@@ -203,7 +203,21 @@ class AccelerationEstimator:
             self._cache[stamp_ns] = cached
         return cached
 
-    def _estimate(self, stamp_ns: int) -> VelocityEstimate:
+    def support_at(self, stamp_ns: int) -> tuple[bool, bool, int]:
+        """(ready, centred, samples) of :meth:`estimate_at` at a stamp, without the fit (for flags);
+        (False, False, 0) when there are no samples."""
+        cached = self._cache.get(stamp_ns)
+        if cached is not None:
+            return cached.ready, cached.centred, cached.samples
+        if not self._samples:
+            return False, False, 0
+        first, last, _, centred, ready = self._window(int(stamp_ns))
+        return ready, centred, last - first
+
+    def _window(self, stamp_ns: int) -> tuple[int, int, int, bool, bool]:
+        """(first, last, order, centred, ready) of the fit at a stamp: samples[first:last] in the window
+        (widened by the minimum-sample rule), its polynomial order, whether it is centred on the stamp,
+        and whether it is a fit at all (enough samples, spanning a quarter window, not in a gap)."""
         newest = self._samples[-1][0]
         half = int(self.window_s * NS / 2)
         centred = stamp_ns <= newest
@@ -220,12 +234,20 @@ class AccelerationEstimator:
                 order = 1
         n = last - first
         span = (self._samples[last - 1][0] - self._samples[first][0]) / NS if n else 0.0
-        if n < order + 2 or span < 0.25 * self.window_s or (centred and self._in_gap(stamp_ns)):
+        ready = not (n < order + 2 or span < 0.25 * self.window_s or (centred and self._in_gap(stamp_ns)))
+        return first, last, order, centred, ready
+
+    def _estimate(self, stamp_ns: int) -> VelocityEstimate:
+        first, last, order, centred, ready = self._window(stamp_ns)
+        n = last - first
+        newest = self._samples[-1][0]
+        if not ready:
             i = bisect.bisect_left(self._stamps, stamp_ns)
             candidates = [self._samples[j] for j in (i - 1, i) if 0 <= j < len(self._samples)]
             nearest = min(candidates, key=lambda s: abs(s[0] - stamp_ns))
             return VelocityEstimate(stamp_ns, nearest[1], nearest[2], 0.0, 0.0, False, centred, n)
         scale = self.window_s / 2
+        centre = stamp_ns if centred else newest
         moments = self._sums.moments(first, last, centre)
         if moments is None:  # samples older than the running sums cover: summed here
             moments = _moments(self._samples, first, last, centre, scale)

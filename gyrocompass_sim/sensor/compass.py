@@ -671,27 +671,54 @@ class CompassSensor:
             v_east, v_north, a_east, a_north = est.v_east, est.v_north, est.a_east, est.a_north
         else:
             v_east, v_north, a_east, a_north = est.v_east, est.v_north, 0.0, 0.0
-        problem = ""
-        latitude = fix.latitude
+        latitude, problem = self._latitude(t, fix, v_north, fresh), ""
         if fresh:
-            timeout = self.config.input_timeout_s
-            tau_fix = (t - self._offset(self._fix_base) - fix.stamp_ns) / NS
-            if tau_fix <= timeout:
-                limit = self.params.latitude_limit - 1e-9
-                latitude = min(max(latitude + v_north * tau_fix / self.params.earth.radius, -limit), limit)
-            else:
-                problem = f"newest fix {tau_fix:.2f} s older than the state time (latitude held)"
-            lag = self.input_lag_s(t)
-            if lag is not None and lag > timeout:
-                problem = f"newest {self.config.velocity_source} {lag:.2f} s older than the state time"
-            elif not est.ready:
-                problem = f"velocity fit not ready ({est.samples} samples around the state time)"
-            elif not est.centred:
-                problem = (
-                    f"inputs late: newest {self.config.velocity_source} {lag:.2f} s before the state time "
-                    "(velocity extrapolated)"
-                )
+            problem = self._why_unsupported(t, fix, est.ready, est.centred, est.samples)
         return MotionInput(latitude, v_east, v_north, a_east, a_north), est, problem
+
+    def _latitude(self, t: int, fix: FixSample, v_north: float, fresh: bool) -> float:
+        """The fix's latitude carried to state time t by φ' = v_N/R (fresh inputs, a fix at most
+        ``input_timeout_s`` old; else held) [rad]."""
+        if not fresh:
+            return fix.latitude
+        tau_fix = (t - self._offset(self._fix_base) - fix.stamp_ns) / NS
+        if tau_fix > self.config.input_timeout_s:
+            return fix.latitude
+        limit = self.params.latitude_limit - 1e-9
+        return min(max(fix.latitude + v_north * tau_fix / self.params.earth.radius, -limit), limit)
+
+    def _why_unsupported(self, t: int, fix: FixSample, ready: bool, centred: bool, samples: int) -> str:
+        """Why fresh inputs do not support the motion at state time t ("" when they do), from the fix and
+        the readiness of the velocity fit there."""
+        timeout = self.config.input_timeout_s
+        problem = ""
+        tau_fix = (t - self._offset(self._fix_base) - fix.stamp_ns) / NS
+        if tau_fix > timeout:
+            problem = f"newest fix {tau_fix:.2f} s older than the state time (latitude held)"
+        lag = self.input_lag_s(t)
+        if lag is not None and lag > timeout:
+            problem = f"newest {self.config.velocity_source} {lag:.2f} s older than the state time"
+        elif not ready:
+            problem = f"velocity fit not ready ({samples} samples around the state time)"
+        elif not centred:
+            problem = (
+                f"inputs late: newest {self.config.velocity_source} {lag:.2f} s before the state time "
+                "(velocity extrapolated)"
+            )
+        return problem
+
+    def _support(self, t: int) -> tuple[bool, str]:
+        """For fresh inputs: whether the velocity fit at state time t is ready, and why the inputs do not
+        support the motion there (:meth:`_why_unsupported`), as :meth:`_motion` gives them, without the fit
+        itself (a present-time output between steps needs only these)."""
+        assert self._fix is not None
+        newest = self.estimator.newest_ns
+        ready, centred, samples = False, False, 0  # the held sample (as _velocity)
+        if newest is not None:
+            target = t - self._offset(self._vel_base)
+            if target - newest <= self.config.input_timeout_s * NS:
+                ready, centred, samples = self.estimator.support_at(target)
+        return ready, self._why_unsupported(t, self._fix_for(t), ready, centred, samples)
 
     def _true_heading(self, t: int, motion: MotionInput, fresh: bool) -> tuple[float, float]:
         """The ship's true heading ψ [rad] and rate [rad/s]: odom orientation, or course over ground."""
@@ -1020,17 +1047,32 @@ class CompassSensor:
         ``state``: for, and stamped, t. Whether the inputs support it is judged at t (the authoritative
         state): ``step_problem`` says why the motion of the step to t was not supported ("" if it was).
         """
-        assert self._stepper is not None
-        motion, est, problem = self._motion(t, fresh)
+        assert self._stepper is not None and self._t_state is not None
+        present = self.config.output_time == OUTPUT_PRESENT and now > t
+        if (
+            present
+            and fresh
+            and self._t_state < t
+            and self._v_end is not None
+            and self._delta_star is not None
+        ):
+            # between steps: the prediction starts from the state (up to STEP_PERIOD_S behind t) and its
+            # velocity; the fit at t only says whether the inputs support the output
+            ready, problem = self._support(t)
+            assert self._fix is not None
+            v_east, v_north = self._v_end
+            start = MotionInput(self._latitude(t, self._fix_for(t), v_north, fresh), v_east, v_north)
+        else:
+            start, est, problem = self._motion(t, fresh)
+            ready = est.ready
+        motion = start
         if step_problem and not problem:
             problem = f"step integrated on unsupported motion: {step_problem}"
-        if self.config.output_time == OUTPUT_PRESENT and now > t:
+        if present:
             stamp = now
-            assert self._t_state is not None
             if self._t_state == t or self._delta_star is None:  # δ* of the state, as it advances
                 self._delta_star = equilibrium(motion, self.params).delta_star
             delta_star = self._delta_star
-            start = motion  # the prediction starts from the state, up to STEP_PERIOD_S behind t
             if fresh and self._v_end is not None and self._t_state < t:
                 start = MotionInput(motion.latitude, self._v_end[0], self._v_end[1])
             state, motion_out, alpha_rate = self._predict(
@@ -1079,13 +1121,13 @@ class CompassSensor:
             variance = self.static_variance(latitude) + self._torque_variance(latitude)
             if damped and not settled:
                 variance += x1 * x1  # not settled yet: the error from the settle point counts
-            if self._recent_rejection(now) or not est.ready:
+            if self._recent_rejection(now) or not ready:
                 self.state = STATE_DEGRADED
             elif (damped and not settled) or (not damped and abs(x1) > accuracy):
                 self.state = STATE_SETTLING
             else:
                 self.state = STATE_SETTLED
-        self.message = self._state_message(now, fresh, est)
+        self.message = self._state_message(now, fresh, ready)
         return HeadingOutput(
             stamp_ns=stamp,
             heading=heading,
@@ -1239,6 +1281,8 @@ class CompassSensor:
 
     def _recent_rejection(self, now: int) -> bool:
         """The newest message of some input was rejected within the timeout."""
+        if not self._last_reject:
+            return False
         timeout = self.config.input_timeout_s * NS
         valid_rx = {INPUT_FIX: self._fix_rx, INPUT_VEL: self._vel_rx, INPUT_ODOM: self._vel_rx}
         for source, (rx, _) in self._last_reject.items():
@@ -1247,7 +1291,7 @@ class CompassSensor:
                 return True
         return False
 
-    def _state_message(self, now: int, fresh: bool, est: VelocityEstimate) -> str:
+    def _state_message(self, now: int, fresh: bool, fit_ready: bool) -> str:
         parts = []
         if not fresh:
             parts.append(
@@ -1257,7 +1301,7 @@ class CompassSensor:
                 parts.append("auto correction fell back to the uncorrected (indicated) heading")
         if self._problem:
             parts.append(f"heading not supported by the inputs (variance unknown): {self._problem}")
-        elif not est.ready:
+        elif not fit_ready:
             parts.append("acceleration estimator filling its window (acceleration taken as zero)")
         for source, (rx, reason) in sorted(self._last_reject.items()):
             if now - rx <= self.config.input_timeout_s * NS:
