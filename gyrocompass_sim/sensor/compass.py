@@ -262,8 +262,7 @@ class HeadingOutput(NamedTuple):
     settled: bool = False
 
 
-@dataclass(frozen=True)
-class SensorStatus:
+class SensorStatus(NamedTuple):
     """The sensor's status for the diagnostics (the contract names its keys), at ``stamp_ns``.
 
     level: severity (:data:`LEVELS`); state and message: what the sensor is doing and why; times in s
@@ -1062,10 +1061,13 @@ class CompassSensor:
             assert self._fix is not None
             v_east, v_north = self._v_end
             start = MotionInput(self._latitude(t, self._fix_for(t), v_north, fresh), v_east, v_north)
+            motion = start
         else:
-            start, est, problem = self._motion(t, fresh)
+            motion, est, problem = self._motion(t, fresh)
             ready = est.ready
-        motion = start
+            start = motion
+            if present and fresh and self._v_end is not None and self._t_state < t:
+                start = MotionInput(motion.latitude, self._v_end[0], self._v_end[1])
         if step_problem and not problem:
             problem = f"step integrated on unsupported motion: {step_problem}"
         if present:
@@ -1073,8 +1075,6 @@ class CompassSensor:
             if self._t_state == t or self._delta_star is None:  # δ* of the state, as it advances
                 self._delta_star = equilibrium(motion, self.params).delta_star
             delta_star = self._delta_star
-            if fresh and self._v_end is not None and self._t_state < t:
-                start = MotionInput(motion.latitude, self._v_end[0], self._v_end[1])
             state, motion_out, alpha_rate = self._predict(
                 self._stepper.state, start, self._t_state, now, fresh
             )
