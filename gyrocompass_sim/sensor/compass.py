@@ -810,7 +810,13 @@ class CompassSensor:
         state_time = now - self.delay_ns
         step_problem = ""
         heading: HeadingOutput | None = None
-        self._restart_after_gap(now, state_time, fresh)
+        if (
+            not fresh
+            or self._stale_since is not None
+            or self._t_state is None
+            or state_time - self._t_state > MAX_TICK_S * NS
+        ):  # else the gap rule has nothing to do (inputs fresh throughout, no clock jump)
+            self._restart_after_gap(now, state_time, fresh)
         try:
             if self._stepper is None:
                 if fresh and self._window_filled(state_time):
@@ -1128,31 +1134,31 @@ class CompassSensor:
             else:
                 self.state = STATE_SETTLED
         self.message = self._state_message(now, fresh, ready)
-        return HeadingOutput(
-            stamp_ns=stamp,
-            heading=heading,
-            rate_of_turn=indicated_rate - correction_rate,
-            true_heading=psi,
-            true_rate=psi_rate,
-            variance=variance,
-            valid=fresh,
-            alpha=wrap_angle(alpha),
-            beta=beta,
-            gamma=gamma,
-            delta=delta,
-            alpha_star=alpha_star,
-            delta_star=delta_star,
-            x1=x1,
-            total_deviation=wrap_angle(heading - psi),
-            correction=correction,
-            latitude=latitude,
-            state=self.state,
-            supported=fresh and not problem,
-            state_time_ns=t,
-            b_ns=state[4] if len(state) == 6 else 0.0,
-            b_ew=state[5] if len(state) == 6 else 0.0,
-            valve_open=self._stepper.valve_open,
-            settled=settled,
+        return HeadingOutput(  # positional (a NamedTuple builds faster so), in the order of its fields
+            stamp,  # stamp_ns
+            heading,
+            indicated_rate - correction_rate,  # rate_of_turn
+            psi,  # true_heading
+            psi_rate,  # true_rate
+            variance,
+            fresh,  # valid
+            wrap_angle(alpha),
+            beta,
+            gamma,
+            delta,
+            alpha_star,
+            delta_star,
+            x1,
+            wrap_angle(heading - psi),  # total_deviation
+            correction,
+            latitude,
+            self.state,
+            fresh and not problem,  # supported
+            t,  # state_time_ns
+            state[4] if len(state) == 6 else 0.0,  # b_ns
+            state[5] if len(state) == 6 else 0.0,  # b_ew
+            self._stepper.valve_open,
+            settled,
         )
 
     def _alpha_rate(self, state: tuple[float, ...], motion: MotionInput) -> float:
