@@ -155,3 +155,36 @@ def test_steady_start_converges_all_round_a_circulation():
         motion = MotionInput(lat, 15 * math.sin(course), 15 * math.cos(course))
         state = steady_start(motion, params)
         assert np.max(np.abs(rates(state, motion, constants))) < 1e-14
+
+
+@pytest.mark.parametrize("damped", [False, True])
+def test_newton_steady_state_is_scipys_root(damped):
+    """solve_rates (Newton, no scipy) against scipy.optimize.root (hybr) on the same scaled rates: the
+    same steady state to 1e-12 rad, undamped (1.25) and damped (D.1)-(D.4), on courses all round."""
+    from scipy.optimize import root
+
+    from gyrocompass_sim.core.damping import DampingConstants, damped_rates_from_frame, damped_steady_state
+    from gyrocompass_sim.core.dynamics import frame_of, rates_from_frame
+    from gyrocompass_sim.sensor.config import PipelineConfig
+
+    lat = math.radians(65)
+    params = PipelineConfig(damping="oil").compass_parameters() if damped else roitenberg1964(lat)
+    constants = ModelConstants.from_parameters(params)
+    for course in np.linspace(0.0, 2 * math.pi, 13):
+        motion = MotionInput(lat, 12 * math.sin(course), 12 * math.cos(course))
+        frame = frame_of(motion, constants)
+        if damped:
+            dc = DampingConstants.from_parameters(params)
+            state = np.array(damped_steady_state(motion, params))
+
+            def residual(x, frame=frame, dc=dc):
+                return np.array(damped_rates_from_frame(*x, frame, constants, dc)) / U
+        else:
+            state = np.array(steady_start(motion, params))
+
+            def residual(x, frame=frame):
+                return np.array(rates_from_frame(*x, frame, constants)) / U
+
+        reference = root(residual, state + 1e-6, method="hybr", options={"xtol": 1e-15}).x
+        difference = (state - reference + math.pi) % (2 * math.pi) - math.pi
+        assert np.max(np.abs(difference)) < 1e-12

@@ -313,12 +313,12 @@ def damped_steady_state(
 
     Accelerations are set to zero. The rates are scaled by 1/U before the root finder (they are of order
     1e-5, DAMPING.md D3). Exactly stationary only for v_N = 0. Raises :class:`NoEquilibriumError` if the
-    solver does not converge. The guess is the undamped steady state with the oil at rest.
+    solver does not converge (:func:`.equilibrium.solve_rates`). The guess is the undamped steady state
+    with the oil at rest.
     """
     import numpy as np
-    from scipy.optimize import root
 
-    from .equilibrium import NoEquilibriumError, steady_start, wrap_angle, zero_start
+    from .equilibrium import NoEquilibriumError, solve_rates, steady_start, wrap_angle, zero_start
 
     steady = MotionInput(motion.latitude, motion.v_east, motion.v_north, 0.0, 0.0, motion.v_up, 0.0)
     constants = ModelConstants.from_parameters(params)
@@ -344,17 +344,12 @@ def damped_steady_state(
         rate = damped_rates_from_frame(x[0], x[1], x[2], x[3], x[4], x[5], frame, constants, dc)
         return np.array(rate) / scale
 
-    solution = root(residual, guess, method="hybr", options={"xtol": 1e-14})
-    for _ in range(3):  # polish: hybr may stop on "not making good progress" near the root
-        if float(np.max(np.abs(residual(solution.x)) * scale)) <= 1e-15:
-            break
-        solution = root(residual, solution.x, method="lm", options={"xtol": 1e-15, "ftol": 1e-15})
-    worst = float(np.max(np.abs(residual(solution.x)) * scale))
-    if not np.all(np.isfinite(solution.x)) or worst > 1e-15:
+    root, worst, message = solve_rates(residual, guess, scale, 1e-15)
+    if worst > 1e-15:
         raise NoEquilibriumError(
-            f"no damped steady state found for this motion (residual {worst:.2e} rad/s): {solution.message}"
+            f"no damped steady state found for this motion (residual {worst:.2e} rad/s): {message}"
         )
-    a, b, g, d, bn, be = (float(v) for v in solution.x)
+    a, b, g, d, bn, be = (float(v) for v in root)
     return wrap_angle(a), b, g, d, bn, be
 
 

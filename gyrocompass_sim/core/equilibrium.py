@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,6 +173,56 @@ def zero_start(motion: MotionInput, params: CompassParameters) -> tuple[float, f
     return eq.alpha_star, 0.0, 0.0, eq.delta_star
 
 
+def solve_rates(
+    residual: Callable[[np.ndarray], np.ndarray], guess: np.ndarray, scale: np.ndarray, tolerance: float
+) -> tuple[np.ndarray, float, str]:
+    """A root of the scaled rates ``residual`` (rates / ``scale``) near ``guess``: (x, worst rate [rad/s],
+    message). Newton's method with a central-difference Jacobian first (the guesses here are within the
+    linear theory of the root, so a few steps reach rounding, and scipy.optimize, ~0.5 s to import, is
+    not needed); scipy's hybr (then lm) only when Newton has not brought every rate within ``tolerance``."""
+    x = np.array(guess, dtype=float)
+    n = len(x)
+    best, best_worst = x, math.inf
+    for _ in range(12):  # Newton to rounding: until the step is lost in x (or no longer helps)
+        f = residual(x)
+        if not np.all(np.isfinite(f)):
+            break
+        worst = float(np.max(np.abs(f * scale)))
+        if worst >= best_worst:
+            break
+        best, best_worst = x, worst
+        if worst == 0.0:
+            break
+        jacobian = np.empty((n, n))
+        for j in range(n):
+            h = 1e-7 * max(1.0, abs(x[j]))
+            up, down = x.copy(), x.copy()
+            up[j] += h
+            down[j] -= h
+            jacobian[:, j] = (residual(up) - residual(down)) / (2.0 * h)
+        try:
+            step = np.linalg.solve(jacobian, f)
+        except np.linalg.LinAlgError:
+            break
+        x = x - step
+        if float(np.max(np.abs(step) / np.maximum(1.0, np.abs(x)))) <= 1e-16:
+            f = residual(x)
+            if np.all(np.isfinite(f)) and float(np.max(np.abs(f * scale))) < best_worst:
+                best, best_worst = x, float(np.max(np.abs(f * scale)))
+            break
+    if best_worst <= tolerance:
+        return best, best_worst, "Newton"
+    from scipy.optimize import root  # here, not at import: it costs ~0.5 s of start-up
+
+    solution = root(residual, np.array(guess, dtype=float), method="hybr", options={"xtol": 1e-14})
+    for _ in range(3):  # polish: hybr may stop on "not making good progress" near the root
+        if float(np.max(np.abs(residual(solution.x)) * scale)) <= tolerance:
+            break
+        solution = root(residual, solution.x, method="lm", options={"xtol": 1e-15, "ftol": 1e-15})
+    worst = float(np.max(np.abs(residual(solution.x)) * scale))
+    return solution.x, worst if np.all(np.isfinite(solution.x)) else math.inf, str(solution.message)
+
+
 def steady_start(motion: MotionInput, params: CompassParameters) -> tuple[float, float, float, float]:
     """Steady-state start (§6): solve "all rates = 0" for the current velocity on a constant course.
 
@@ -184,18 +235,14 @@ def steady_start(motion: MotionInput, params: CompassParameters) -> tuple[float,
     guess = np.array(zero_start(steady, params))
     scale = np.array([1e-4, 1e-4, 1e-4, 1e-4])  # rad/s: rates of order U
 
-    from scipy.optimize import root  # here, not at import: it costs ~0.5 s of start-up
-
     def residual(x: np.ndarray) -> np.ndarray:
         return np.array(rates_from_frame(x[0], x[1], x[2], x[3], frame, constants)) / scale
 
-    solution = root(residual, guess, method="hybr", options={"xtol": 1e-13})
-    # Accept the root on its residual: hybr may report a failure to make progress once it sits on
-    # a root to rounding. 1e-14 rad/s is ~1e-10 of the Earth rate.
-    worst = float(np.max(np.abs(residual(solution.x)))) * scale[0]
-    if not np.all(np.isfinite(solution.x)) or worst > 1e-14:
+    # Accepted on its residual: 1e-14 rad/s is ~1e-10 of the Earth rate.
+    root, worst, message = solve_rates(residual, guess, scale, 1e-14)
+    if worst > 1e-14:
         raise NoEquilibriumError(
-            f"no steady state found for this motion (residual {worst:.2e} rad/s): {solution.message}"
+            f"no steady state found for this motion (residual {worst:.2e} rad/s): {message}"
         )
-    alpha, beta, gamma, delta = (float(v) for v in solution.x)
+    alpha, beta, gamma, delta = (float(v) for v in root)
     return wrap_angle(alpha), beta, gamma, delta
