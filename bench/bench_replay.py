@@ -64,6 +64,7 @@ def main() -> None:
         "output_messages": stats.outputs,
         "write_inputs_s": write_s,
         "replay_wall_s": replay_s,
+        "replay_wall_s_runs": replay_times,
         "replay_sim_hours_per_wall_s": args.hours / replay_s,
         "replay_speedup_vs_real_time": duration / replay_s,
         "replay_cpu_s": cpu_s,
