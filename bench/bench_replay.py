@@ -4,7 +4,9 @@ Writes the inputs of a 6 h leg sequence (fix + vel at 10 Hz; zig-zag legs at 15 
 times ``replay`` through the compass pipeline at the node's default 10 Hz, and, as the baselines
 measured in the same run, a pass that only reads and deserialises the same bag with rclpy (the I/O
 floor of a message-object pipeline), and one that reads it and decodes the fields the sensor takes
-with rosmsg.cdr (the floor of replay's own input path). Wall and CPU (process) time, medians.
+with rosmsg.cdr (the floor of replay's own input path). Wall time (and this process's CPU time: from 100k
+inputs the sensor runs in a second process), medians; the replay in one process (``processes=1``) is timed
+in the same run.
 Prints them and writes bench/results_replay.json.
 
     .venv/bin/python bench/bench_replay.py [--hours 6] [--repeats 3]
@@ -39,7 +41,7 @@ def main() -> None:
         start = time.perf_counter()
         count = write_inputs(inputs, {"scenario": "course-change", "start_time_s": 600.0}, duration, 10.0)
         write_s = time.perf_counter() - start
-        read_times, decode_times, replay_times, replay_cpu = [], [], [], []
+        read_times, decode_times, replay_times, replay_cpu, one_times = [], [], [], [], []
         for k in range(args.repeats):
             start = time.perf_counter()
             for message in read_bag(inputs):
@@ -53,9 +55,12 @@ def main() -> None:
                     cdr.decode_twist_stamped(message.data)
             decode_times.append(time.perf_counter() - start)
             start, cpu = time.perf_counter(), time.process_time()
-            stats = replay(inputs, Path(tmp) / f"out{k}", PipelineConfig())
+            stats = replay(inputs, Path(tmp) / f"out{k}", PipelineConfig())  # two processes from 100k inputs
             replay_times.append(time.perf_counter() - start)
             replay_cpu.append(time.process_time() - cpu)
+            start = time.perf_counter()
+            replay(inputs, Path(tmp) / f"one{k}", PipelineConfig(), processes=1)
+            one_times.append(time.perf_counter() - start)
     replay_s, read_s = statistics.median(replay_times), statistics.median(read_times)
     decode_s, cpu_s = statistics.median(decode_times), statistics.median(replay_cpu)
     report = {
@@ -67,8 +72,10 @@ def main() -> None:
         "replay_wall_s_runs": replay_times,
         "replay_sim_hours_per_wall_s": args.hours / replay_s,
         "replay_speedup_vs_real_time": duration / replay_s,
-        "replay_cpu_s": cpu_s,
-        "replay_speedup_vs_real_time_cpu": duration / cpu_s,
+        "replay_cpu_s_this_process": cpu_s,
+        "replay_one_process_wall_s": statistics.median(one_times),
+        "replay_one_process_wall_s_runs": one_times,
+        "replay_one_process_speedup_vs_real_time": duration / statistics.median(one_times),
         "replay_us_per_tick": 1e6 * replay_s / stats.ticks,
         "baseline_read_deserialise_wall_s": read_s,
         "replay_over_baseline": replay_s / read_s,
