@@ -369,6 +369,7 @@ def _replay_in_two(
         stats: ReplayStats = reply()
         return stats
     finally:
+        worker.stdout.close()  # a sensor process still writing (this one failed) gets a broken pipe
         requests.put(None)
         sender.join(timeout=30)
         try:
@@ -376,7 +377,6 @@ def _replay_in_two(
         except subprocess.TimeoutExpired:
             worker.kill()
             worker.wait()
-        worker.stdout.close()
 
 
 _FRAME = struct.Struct("<Q")
@@ -433,7 +433,8 @@ def serve(requests: BinaryIO, replies: BinaryIO) -> None:
                 take(topic, stamp, data)
             write_frame(replies, ("records", records))
             records = []
-    except EOFError:
+    except (EOFError, BrokenPipeError):
         return  # the replay ended on its side (it says why)
     except BaseException:
-        write_frame(replies, ("error", traceback.format_exc()))
+        with contextlib.suppress(OSError):
+            write_frame(replies, ("error", traceback.format_exc()))
