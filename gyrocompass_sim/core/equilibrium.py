@@ -176,10 +176,11 @@ def zero_start(motion: MotionInput, params: CompassParameters) -> tuple[float, f
 def solve_rates(
     residual: Callable[[np.ndarray], np.ndarray], guess: np.ndarray, scale: np.ndarray, tolerance: float
 ) -> tuple[np.ndarray, float, str]:
-    """A root of the scaled rates ``residual`` (rates / ``scale``) near ``guess``: (x, worst rate [rad/s],
-    message). Newton's method with a central-difference Jacobian first (the guesses here are within the
-    linear theory of the root, so a few steps reach rounding, and scipy.optimize, ~0.5 s to import, is
-    not needed); scipy's hybr (then lm) only when Newton has not brought every rate within ``tolerance``."""
+    """A root of the scaled rates ``residual`` (rates / ``scale``; all rates zero, the steady state of §6)
+    near ``guess``: (x, worst rate [rad/s], message). Newton's method with a central-difference Jacobian
+    first (the guesses here are within the linear theory of the root, so a few steps reach rounding, and
+    scipy.optimize, ~0.5 s to import, is not needed); scipy's hybr (then lm) only when Newton has not
+    brought every rate within ``tolerance``."""
     x = np.array(guess, dtype=float)
     n = len(x)
     best, best_worst = x, math.inf

@@ -75,7 +75,7 @@ class PresentKernel:
         x = self._x
         n = len(state)
         x[0:n] = state
-        x[6:19] = (self._damped, 1.0 if valve_open else 0.0, h, *chord, *present)
+        x[X_DAMPED:X_SIZE] = (self._damped, 1.0 if valve_open else 0.0, h, *chord, *present)
         self._function(x, self._par, self._dpar, self._out)
         out = self._out.tolist()
         return tuple(out[0:n]), out[6]

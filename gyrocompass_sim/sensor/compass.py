@@ -202,6 +202,24 @@ def _midpoint(
     return a + h * ka, b + h * kb, g + h * kg, d + h * kd, bn + h * kn, be + h * ke
 
 
+def _chord(
+    start: tuple[int, float, float], end: tuple[int, float, float], latitude: float, now: int, radius: float
+) -> tuple[float, float, float, float, float]:
+    """The motion of a prediction piece between two velocity nodes (clock time [ns], v_E, v_N [m/s]) on its
+    chord: (φ at its midpoint, carried back from ``latitude`` at ``now`` by φ' = v_N/R [rad], the mean
+    v_E, v_N [m/s], the acceleration Δv/Δt [m/s²])."""
+    (t0, ve0, vn0), (t1, ve1, vn1) = start, end
+    dt = (t1 - t0) / NS
+    v_north = 0.5 * (vn0 + vn1)
+    return (
+        latitude - v_north * (now - (t0 + t1) / 2) / NS / radius,
+        0.5 * (ve0 + ve1),
+        v_north,
+        (ve1 - ve0) / dt,
+        (vn1 - vn0) / dt,
+    )
+
+
 def _piece_end(piece: tuple[float, MotionInput]) -> tuple[float, float]:
     """The velocity (v_E, v_N) [m/s] at the end of a piece integrated on a chord (held motion: its own)."""
     dt, m = piece
@@ -810,13 +828,7 @@ class CompassSensor:
         state_time = now - self.delay_ns
         step_problem = ""
         heading: HeadingOutput | None = None
-        if (
-            not fresh
-            or self._stale_since is not None
-            or self._t_state is None
-            or state_time - self._t_state > MAX_TICK_S * NS
-        ):  # else the gap rule has nothing to do (inputs fresh throughout, no clock jump)
-            self._restart_after_gap(now, state_time, fresh)
+        self._restart_after_gap(now, state_time, fresh)
         try:
             if self._stepper is None:
                 if fresh and self._window_filled(state_time):
@@ -1248,36 +1260,25 @@ class CompassSensor:
         valve = 1.0 if self._stepper.valve_open else 0.0
         y = tuple(state)
         if len(nodes) == 2 and newest_clock is not None and self._kernel is not None:
-            (t0, ve0, vn0), (t1, ve1, vn1) = nodes
-            dt = (t1 - t0) / NS
+            dt = (nodes[1][0] - nodes[0][0]) / NS
             if 0.0 < dt <= self.config.max_step_s:
-                v_north = 0.5 * (vn0 + vn1)
-                chord = (
-                    present.latitude - v_north * (now - (t0 + t1) / 2) / NS / radius,
-                    0.5 * (ve0 + ve1),
-                    v_north,
-                    (ve1 - ve0) / dt,
-                    (vn1 - vn0) / dt,
-                )
                 p = present
                 y, rate = self._kernel.step(
                     y,
                     self._stepper.valve_open,
                     dt,
-                    chord,
+                    _chord(nodes[0], nodes[1], present.latitude, now, radius),
                     (p.latitude, p.v_east, p.v_north, p.a_east, p.a_north),
                 )
                 return y, present, rate
-        for (t0, ve0, vn0), (t1, ve1, vn1) in zip(nodes[:-1], nodes[1:], strict=True):
-            dt = (t1 - t0) / NS
+        for start, end in zip(nodes[:-1], nodes[1:], strict=True):
+            dt = (end[0] - start[0]) / NS
             if dt <= 0.0:
                 continue
             if newest_clock is None:
                 piece = motion
             else:
-                v_north = 0.5 * (vn0 + vn1)
-                latitude = present.latitude - v_north * (now - (t0 + t1) / 2) / NS / radius
-                piece = MotionInput(latitude, 0.5 * (ve0 + ve1), v_north, (ve1 - ve0) / dt, (vn1 - vn0) / dt)
+                piece = MotionInput(*_chord(start, end, present.latitude, now, radius))
             frame = frame_of(piece, c)
             substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
             h = dt / substeps
